@@ -1,0 +1,30 @@
+# acrocur: `make learn` runs the main job, `make test` the tests; both set themselves up.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+RUN ?= runs/demo
+
+.PHONY: install learn test lint clean
+
+install: $(STAMP)
+
+# Re-installs only when the project's dependencies change; safe to run again and again.
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+learn: install
+	$(BIN)/acrocur learn $(RUN) --morphology C1 --skills hop --trials 2000 --seed 1
+
+test: install
+	$(BIN)/python -m pytest -q
+
+lint: install
+	$(BIN)/ruff check acrocur tests scripts
+	$(BIN)/ruff format --check acrocur tests scripts
+
+clean:
+	rm -rf $(VENV) .pytest_cache

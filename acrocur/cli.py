@@ -1,0 +1,296 @@
+"""The ``acrocur`` command line. Commands are thin: parse, call the library, name what is wrong.
+
+Exit codes: 0 done, 1 an error (one line naming the bad thing), 2 a usage error.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from acrocur import learning, report as report_mod
+from acrocur import model as model_mod
+from acrocur import morphology as morphology_mod
+from acrocur.action import ActionError
+from acrocur.curriculum import CurriculumError
+from acrocur.morphology import MorphologyError
+from acrocur.progress import Progress
+from acrocur.run_folder import RunError
+from acrocur.skill_model import ModelError
+from acrocur.skills import UnknownSkill
+
+CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+# Library errors a user can fix; each becomes "Error: <message>" and exit code 1.
+USER_ERRORS = (MorphologyError, RunError, CurriculumError, ModelError, UnknownSkill, ActionError)
+
+
+class Group(click.Group):
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except USER_ERRORS as e:
+            raise click.ClickException(str(e)) from None
+
+
+def _emit_json(doc) -> None:
+    click.echo(json.dumps(doc, indent=1, allow_nan=False, default=_jsonable))
+
+
+def _jsonable(x):
+    if hasattr(x, "item"):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+@click.group(cls=Group, context_settings=CONTEXT)
+@click.version_option(package_name="acrocur")
+def cli():
+    """acrocur: a planar acrobot learns hops (and, in time, flips, rolls and acrobatics)
+    through a two-level curriculum, keeping every trial in Parquet.
+
+    \b
+    Example:
+      acrocur learn runs/c1 --morphology C1 --trials 2000 --seed 1
+      acrocur report runs/c1
+      acrocur query runs/c1 hop --speed 1.2 --simulate
+      acrocur sql runs/c1 "SELECT phase, count(*) FROM experiences GROUP BY ALL"
+    """
+
+
+run_argument = click.argument("run", type=click.Path(file_okay=False, path_type=Path))
+
+
+def _skills_option(value: str | None) -> list[str] | None:
+    if value is None:
+        return None
+    names = [s.strip() for s in value.split(",") if s.strip()]
+    if not names:
+        raise click.BadParameter("give at least one skill name", param_hint="--skills")
+    return names
+
+
+@cli.command(context_settings=CONTEXT)
+@run_argument
+@click.option("--morphology", "-m", help="Body name (C1…C5) or path to a body TOML file. [default: C1]")
+@click.option("--trials", "-n", type=int, help=f"Total trial budget. [default: {learning.DEFAULT_TRIALS}]")
+@click.option("--skills", help="Comma-separated skills to learn, in curriculum order. [default: all]")
+@click.option("--workers", "-w", type=click.IntRange(min=1), help="Worker processes. [default: all cores]")
+@click.option("--seed", type=int, help=f"Seed fixing the run. [default: {learning.DEFAULT_SEED}]")
+@click.option("--timestep", type=float, help=f"Physics time step, s. [default: {model_mod.DEFAULT_TIMESTEP}]")
+@click.option("--curriculum", type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="A curriculum TOML file (order, dependencies, budget shares).")
+def learn(run, morphology, trials, skills, workers, seed, timestep, curriculum):
+    """Run the curriculum into RUN: start it, or resume it where it stopped.
+
+    \b
+    Example:
+      acrocur learn runs/c1 --morphology C1 --skills hop --trials 2000 --seed 1
+    """
+    config, entries = learning.plan_run(
+        run, morphology=morphology, trials=trials, skills=_skills_option(skills), seed=seed,
+        timestep=timestep, curriculum=curriculum,
+    )
+    result = learning.learn(run, config, entries, workers=workers,
+                            progress=Progress(config.trials))
+    click.echo(f"{result.trials} trials in {result.wall_s:.1f} s "
+               f"({result.trials_per_s:.1f} trials/s) into {run}")
+    click.echo(report_mod.format_table(report_mod.build(run)))
+
+
+@cli.command(context_settings=CONTEXT)
+@run_argument
+@click.argument("skill")
+@click.option("--speed", type=float, help="Hop speed αv, m/s.")
+@click.option("--length", type=float, help="Length αl, m.")
+@click.option("--height", type=float, help="Height αh, m.")
+@click.option("--simulate", is_flag=True, help="Run the action from rest and report the outcome.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
+def query(run, skill, speed, length, height, simulate, as_json):
+    """Ask RUN's SKILL model for the action achieving the given parameters.
+
+    \b
+    Example:
+      acrocur query runs/c1 hop --speed 1.2 --simulate --json
+    """
+    request = {k: v for k, v in (("speed", speed), ("length", length), ("height", height))
+               if v is not None}
+    answer = learning.query(run, skill, request, simulate=simulate)
+    if as_json:
+        _emit_json(answer)
+        return
+    rng = next(iter(answer["range"].values()))
+    click.echo(f"{skill} {request}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified "
+               f"range {rng}")
+    for i, p in enumerate(answer["action"]):
+        click.echo(f"  piece {i}: duration {p['duration']:.4f} s  theta {p['theta']:+.4f} rad  "
+                   f"kp {p['kp']:.1f} N·m/rad")
+    if simulate:
+        o = answer["outcome"]
+        got = ", ".join(f"{k} {o[k]:.3f}" for k in request if k in o)
+        click.echo(f"  outcome: {'success' if o['success'] else 'FAILED: ' + str(o['failure'])}"
+                   f"{'; ' + got if got else ''}")
+
+
+@cli.command(context_settings=CONTEXT)
+@run_argument
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
+def report(run, as_json):
+    """Per skill: trials, successes, verified range against the paper's, reliability.
+
+    \b
+    Example:
+      acrocur report runs/c1 --json
+    """
+    doc = report_mod.build(run)
+    if as_json:
+        _emit_json(doc)
+    else:
+        click.echo(report_mod.format_table(doc))
+
+
+@cli.command(context_settings=CONTEXT)
+@run_argument
+@click.argument("query")
+@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table",
+              show_default=True)
+def sql(run, query, fmt):
+    """Run read-only SQL over RUN's tables `experiences` and `landings`.
+
+    \b
+    Example:
+      acrocur sql runs/c1 "SELECT phase, count(*), avg(success::int) FROM experiences GROUP BY ALL"
+    """
+    import duckdb
+
+    from acrocur.experience_log import connect
+
+    learning.open_run(run)
+    con = connect(run, read_only_sql=True)
+    try:
+        result = con.execute(query)
+        columns = [d[0] for d in result.description] if result.description else []
+        rows = result.fetchall()
+    except duckdb.Error as e:
+        raise click.ClickException(str(e).splitlines()[0]) from None
+    finally:
+        con.close()
+    if fmt == "json":
+        _emit_json([dict(zip(columns, r, strict=True)) for r in rows])
+    elif fmt == "csv":
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(columns)
+        w.writerows(rows)
+        click.echo(buf.getvalue(), nl=False)
+    else:
+        click.echo(_table(columns, rows))
+
+
+def _table(columns, rows) -> str:
+    cells = [[str(c) for c in columns]] + [[_cell(v) for v in r] for r in rows]
+    widths = [max(len(row[i]) for row in cells) for i in range(len(columns))]
+    lines = ["  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return "NULL" if v is None else str(v)
+
+
+# --- phases by hand --------------------------------------------------------------------------
+def _phase_command(phase: str):
+    @click.command(name=phase, context_settings=CONTEXT)
+    @run_argument
+    @click.option("--skill", required=True, help="The skill, e.g. hop.")
+    @click.option("--trials", "-n", type=click.IntRange(min=1), help="Trials for this phase.")
+    @click.option("--workers", "-w", type=click.IntRange(min=1), help="Worker processes.")
+    def command(run, skill, trials, workers):
+        result = learning.run_phase(run, skill, phase, trials=trials, workers=workers,
+                                    progress=Progress(trials or 0))
+        click.echo(result)
+
+    command.help = (
+        f"Run the {phase} phase of one skill on RUN, for those who drive the curriculum by hand."
+        f"\n\n\b\nExample:\n  acrocur {phase} runs/c1 --skill hop --trials 300"
+    )
+    return command
+
+
+for _phase in ("achieve", "explore", "generalize"):
+    cli.add_command(_phase_command(_phase))
+
+
+# --- bodies ----------------------------------------------------------------------------------
+@cli.group(cls=Group, context_settings=CONTEXT)
+def morphology():
+    """The bodies: list them, show one, export its MJCF.
+
+    \b
+    Example:
+      acrocur morphology export C3 > c3.xml
+    """
+
+
+@morphology.command(name="list", context_settings=CONTEXT)
+def morphology_list():
+    """List the known bodies.
+
+    \b
+    Example:
+      acrocur morphology list
+    """
+    for folder in morphology_mod.search_dirs():
+        for path in sorted(folder.glob("*.toml")):
+            try:
+                m = morphology_mod.load_file(path)
+            except MorphologyError as e:
+                click.echo(f"(skipped: {e})", err=True)
+                continue
+            click.echo(f"{m.name:<6} {m.total_mass:5.1f} kg  {m.description}")
+
+
+@morphology.command(name="show", context_settings=CONTEXT)
+@click.argument("name")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
+def morphology_show(name, as_json):
+    """Show a body's values (NAME or path to a TOML file).
+
+    \b
+    Example:
+      acrocur morphology show C1
+    """
+    m = morphology_mod.resolve(name)
+    doc = {**m.to_dict(), "digest": m.digest, "source": m.source, "total_mass": m.total_mass}
+    if as_json:
+        _emit_json(doc)
+        return
+    click.echo(f"{m.name}: {m.description}\n  source {m.source}\n  digest {m.digest}")
+    for section, fields in morphology_mod.SCHEMA.items():
+        values = doc.get(section)
+        if values is None:
+            continue
+        click.echo(f"  [{section}]")
+        for key, spec in fields.items():
+            click.echo(f"    {key:<13} {values[key]!s:<16} {spec.unit:<10} {spec.doc}")
+
+
+@morphology.command(name="export", context_settings=CONTEXT)
+@click.argument("name")
+@click.option("--timestep", type=float, default=model_mod.DEFAULT_TIMESTEP, show_default=True,
+              help="Physics time step, s.")
+def morphology_export(name, timestep):
+    """Print a body's MJCF (as built through mujoco.MjSpec) on stdout.
+
+    \b
+    Example:
+      acrocur morphology export C1 > c1.xml
+    """
+    sys.stdout.write(model_mod.to_xml(morphology_mod.resolve(name), timestep=timestep))

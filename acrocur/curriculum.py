@@ -1,0 +1,182 @@
+"""The two-level curriculum: skills in order (a data file), and achieve → explore → generalize
+inside each.
+
+The driver asks the current phase for a batch, gives each trial its id, has the runner evaluate
+the batch (or, resuming, takes the batch's outcomes from the log), writes it to the log, and
+tells the phase. Trial ids and batch numbers count up through the run, so a seed fixes them.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from acrocur import skill_model
+from acrocur.experience_log import ExperienceLog, connect, read_batches
+from acrocur.phases.achieve import Achieve
+from acrocur.phases.base import Phase
+from acrocur.phases.explore import Explore
+from acrocur.phases.generalize import Candidate, Generalize
+from acrocur.morphology import Morphology
+from acrocur.runner import Runner
+from acrocur.skills import SKILLS, make_skill
+from acrocur.skills.base import Skill
+from acrocur.trial import TrialOutcome, TrialSpec
+
+DEFAULT_PLAN = Path(__file__).with_name("curriculum.toml")
+ACHIEVE_SHARE = 0.1  # most of a skill's budget its achieve phase may use
+GENERALIZE_SHARE = 1 / 3  # of a skill's budget that validates its model (paper: hop and flip)
+
+
+class CurriculumError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class SkillEntry:
+    name: str
+    uses: tuple[str, ...]
+    share: float
+
+
+def load_plan(path: Path = DEFAULT_PLAN) -> list[SkillEntry]:
+    try:
+        doc = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise CurriculumError(f"{path}: cannot read the curriculum: {e}") from None
+    entries = []
+    for i, raw in enumerate(doc.get("skill", [])):
+        name = raw.get("name")
+        if name not in SKILLS:
+            raise CurriculumError(f"{path}: skill[{i}] names unknown skill {name!r}; "
+                                  f"known skills: {', '.join(SKILLS)}")
+        share = raw.get("share")
+        if not isinstance(share, int | float) or share <= 0:
+            raise CurriculumError(f"{path}: skill[{i}].share must be a positive number")
+        entries.append(SkillEntry(name, tuple(raw.get("uses", [])), float(share)))
+    if not entries:
+        raise CurriculumError(f"{path}: no [[skill]] entries")
+    return entries
+
+
+def select(plan: Sequence[SkillEntry], skills: Sequence[str] | None) -> list[SkillEntry]:
+    """The plan's entries for the skills asked (all when None), in the plan's order."""
+    if skills is None:
+        return list(plan)
+    known = {e.name for e in plan}
+    for s in skills:
+        if s not in known:
+            raise CurriculumError(f"unknown skill {s!r}; known skills: {', '.join(known)}")
+    return [e for e in plan if e.name in skills]
+
+
+def split_budget(entries: Sequence[SkillEntry], total: int) -> dict[str, int]:
+    """Trials per skill: shares renormalised, rounded down, the remainder to the last skill."""
+    weight = sum(e.share for e in entries)
+    out = {e.name: int(total * e.share / weight) for e in entries}
+    out[entries[-1].name] += total - sum(out.values())
+    return out
+
+
+ProgressFn = Callable[[str, str, int, int], None]  # skill, phase, trials done, successes
+
+
+class Curriculum:
+    """Runs (or resumes) the curriculum of one run folder."""
+
+    def __init__(self, run_dir: Path, morph: Morphology, log: ExperienceLog, runner: Runner, *,
+                 seed: int, progress: ProgressFn | None = None, replay: bool = True):
+        self.run_dir = Path(run_dir)
+        self.morph = morph
+        self.log = log
+        self.runner = runner
+        self.seed = seed
+        self.progress = progress or (lambda *a: None)
+        # Batches already in the log, replayed through the phases instead of simulated.
+        self.logged = read_batches(self.run_dir) if replay else {}
+        self.next_trial = 0
+        self.next_batch = 0
+        self.successes = 0
+
+    def learn(self, entries: Sequence[SkillEntry], total: int) -> dict[str, skill_model.ChainModel | None]:
+        budgets = split_budget(entries, total)
+        models = {}
+        for index, entry in enumerate(entries):
+            skill = make_skill(entry.name, self.morph)
+            models[entry.name] = self.learn_skill(skill, index, budgets[entry.name])
+        return models
+
+    def learn_skill(self, skill: Skill, index: int, budget: int) -> skill_model.ChainModel | None:
+        generalize_budget = int(round(budget * GENERALIZE_SHARE))
+        search_budget = budget - generalize_budget
+        achieve = Achieve(skill, seed=(self.seed, index, 0),
+                          budget=max(1, int(ACHIEVE_SHARE * budget)))
+        self.drive(skill, achieve)
+        explore = Explore(skill, seed=(self.seed, index, 1),
+                          budget=search_budget - achieve.used, starts=achieve.successes)
+        self.drive(skill, explore)
+        query = candidate_query(skill)
+        generalize = Generalize(skill, seed=(self.seed, index, 2),
+                                budget=budget - achieve.used - explore.used,
+                                candidates=self.candidates(query), query=query)
+        self.drive(skill, generalize)
+        if generalize.model is None:
+            return None
+        skill_model.save(self.run_dir, generalize.model)
+        return generalize.model
+
+    def drive(self, skill: Skill, phase: Phase) -> None:
+        while not phase.done:
+            drafts = phase.ask(self.next_batch)
+            if not drafts:
+                break
+            specs = [
+                TrialSpec(self.next_trial + i, skill.name, phase.name, d.action,
+                          batch=self.next_batch, init=d.init, request=d.request)
+                for i, d in enumerate(drafts)
+            ]
+            outcomes = self._evaluate(skill.name, specs)
+            phase.tell(specs, outcomes)
+            self.next_trial += len(specs)
+            self.next_batch += 1
+            self.successes += sum(o.success for o in outcomes)
+            self.progress(skill.name, phase.name, self.next_trial, self.successes)
+
+    def _evaluate(self, skill: str, specs: list[TrialSpec]) -> list[TrialOutcome]:
+        logged = self.logged.pop(self.next_batch, None)
+        if logged is not None:
+            logged_specs, outcomes = logged
+            if logged_specs != specs:
+                raise CurriculumError(
+                    f"batch {self.next_batch} in the log differs from what this run asks; "
+                    f"the run was made by other code or settings"
+                )
+            return outcomes
+        outcomes = self.runner.run(specs)
+        self.log.append(self.next_batch, skill, specs, outcomes)
+        return outcomes
+
+    def candidates(self, query: str) -> list[Candidate]:
+        from acrocur.action import Action
+
+        con = connect(self.run_dir)
+        try:
+            rows = con.execute(query).fetchall()
+        finally:
+            con.close()
+        return [Candidate(tid, Action.from_list(action), value, spread)
+                for tid, action, value, spread in rows]
+
+
+def candidate_query(skill: Skill) -> str:
+    """The SQL that selects the experiences a skill's model may be built from."""
+    param = skill.task_params[0]
+    lo, hi, _ = skill.explore_grid[param]
+    return (
+        f"SELECT trial_id, action, {param}, measures['spread'] AS spread "
+        f"FROM experiences WHERE skill = '{skill.name}' AND success "
+        f"AND phase IN ('achieve', 'explore') AND {param} >= {lo} AND {param} < {hi} "
+        f"ORDER BY trial_id"
+    )

@@ -1,0 +1,231 @@
+"""The experience log: every trial as one Parquet row, the single source of truth of a run.
+
+Layout (hive-partitioned by skill, append-only, one file per batch)::
+
+    RUN/experiences/skill=hop/batch-000003.parquet    one row per trial
+    RUN/landings/skill=hop/batch-000003.parquet       one row per landing of those trials
+
+Each file is written to a hidden temporary name in the same folder and then renamed, so a
+reader sees a file whole or not at all. The experiences file of a batch is written last: it is
+the batch's commit point, and a landings file without it is a leftover of a killed run.
+Any Parquet reader reads the folders as they are (``read_parquet('RUN/experiences/**/*.parquet')``).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import duckdb
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from acrocur.trial import TrialOutcome, TrialSpec
+
+EXPERIENCES, LANDINGS = "experiences", "landings"
+TASK_COLUMNS = ("speed", "length", "height")  # flat columns for the task parameters
+_BATCH_FILE = re.compile(r"batch-(\d{6})\.parquet$")
+
+PIECE = pa.struct([("duration", pa.float64()), ("theta", pa.float64()), ("kp", pa.float64())])
+EXPERIENCE_SCHEMA = pa.schema(
+    [
+        ("trial_id", pa.int64()),
+        ("run_id", pa.string()),
+        ("batch", pa.int32()),
+        ("created_at", pa.timestamp("us", tz="UTC")),
+        ("phase", pa.string()),
+        ("morphology", pa.string()),
+        ("morphology_digest", pa.string()),
+        ("seed", pa.int64()),
+        ("timestep", pa.float64()),
+        ("init_speed", pa.float64()),
+        ("action", pa.list_(PIECE)),
+        *[(f"req_{c}", pa.float64()) for c in TASK_COLUMNS],
+        *[(c, pa.float64()) for c in TASK_COLUMNS],
+        ("measures", pa.map_(pa.string(), pa.float64())),
+        ("success", pa.bool_()),
+        ("failure", pa.string()),
+        ("landings", pa.int32()),
+        ("sim_time", pa.float64()),
+        ("steps", pa.int64()),
+        ("wall_s", pa.float64()),
+    ]
+)
+LANDING_SCHEMA = pa.schema(
+    [
+        ("trial_id", pa.int64()),
+        ("landing", pa.int32()),
+        ("time", pa.float64()),
+        ("com_x", pa.float64()),
+        ("com_z", pa.float64()),
+        ("com_vx", pa.float64()),
+        ("com_vz", pa.float64()),
+        ("pitch", pa.float64()),
+        ("hip", pa.float64()),
+        ("foot_x", pa.float64()),
+        ("takeoff_time", pa.float64()),
+        ("takeoff_foot_x", pa.float64()),
+        ("peak_height", pa.float64()),
+        ("qpos", pa.list_(pa.float64())),
+        ("qvel", pa.list_(pa.float64())),
+    ]
+)
+
+
+class ExperienceLog:
+    """Appends batches to a run folder and opens SQL views over them."""
+
+    def __init__(self, run_dir: Path, *, run_id: str, morphology: str, digest: str,
+                 seed: int, timestep: float):
+        self.run_dir = Path(run_dir)
+        self.run_id, self.morphology, self.digest = run_id, morphology, digest
+        self.seed, self.timestep = seed, timestep
+
+    def append(self, batch: int, skill: str, specs: Sequence[TrialSpec],
+               outcomes: Sequence[TrialOutcome]) -> None:
+        """Write one batch: its landings, then (the commit point) its trials."""
+        name = f"batch-{batch:06d}.parquet"
+        now = dt.datetime.now(dt.UTC)
+        _write_atomic(self.run_dir / LANDINGS / f"skill={skill}" / name,
+                      landing_table(outcomes))
+        _write_atomic(self.run_dir / EXPERIENCES / f"skill={skill}" / name,
+                      self.experience_table(batch, specs, outcomes, now))
+
+    def experience_table(self, batch, specs, outcomes, now) -> pa.Table:
+        rows = []
+        for spec, out in zip(specs, outcomes, strict=True):
+            if spec.trial_id != out.trial_id:
+                raise ValueError(f"outcome {out.trial_id} does not answer spec {spec.trial_id}")
+            rows.append({
+                "trial_id": spec.trial_id,
+                "run_id": self.run_id,
+                "batch": batch,
+                "created_at": now,
+                "phase": spec.phase,
+                "morphology": self.morphology,
+                "morphology_digest": self.digest,
+                "seed": self.seed,
+                "timestep": self.timestep,
+                "init_speed": spec.init.get("speed"),
+                "action": spec.action.to_list(),
+                **{f"req_{c}": spec.request.get(c) for c in TASK_COLUMNS},
+                **{c: out.achieved.get(c) for c in TASK_COLUMNS},
+                "measures": list(out.achieved.items()),
+                "success": out.success,
+                "failure": out.failure,
+                "landings": len(out.landings),
+                "sim_time": out.sim_time,
+                "steps": out.steps,
+                "wall_s": out.wall_s,
+            })
+        return pa.Table.from_pylist(rows, schema=EXPERIENCE_SCHEMA)
+
+
+def landing_table(outcomes: Sequence[TrialOutcome]) -> pa.Table:
+    rows = []
+    for out in outcomes:
+        for L in out.landings:
+            s = L.state
+            rows.append({
+                "trial_id": out.trial_id, "landing": L.index, "time": s.time,
+                "com_x": s.com_x, "com_z": s.com_z, "com_vx": s.com_vx, "com_vz": s.com_vz,
+                "pitch": s.pitch, "hip": s.hip, "foot_x": s.foot_x,
+                "takeoff_time": L.takeoff_time, "takeoff_foot_x": L.takeoff_foot_x,
+                "peak_height": L.peak_height, "qpos": list(s.qpos), "qvel": list(s.qvel),
+            })
+    return pa.Table.from_pylist(rows, schema=LANDING_SCHEMA)
+
+
+def _write_atomic(path: Path, table: pa.Table) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def batch_files(run_dir: Path, table: str = EXPERIENCES) -> list[Path]:
+    """The committed batch files of a table, in batch order."""
+    files = (Path(run_dir) / table).glob("skill=*/batch-*.parquet")
+    return sorted(files, key=lambda p: int(_BATCH_FILE.search(p.name).group(1)))
+
+
+def connect(run_dir: Path, *, read_only_sql: bool = False) -> duckdb.DuckDBPyConnection:
+    """An in-memory DuckDB with ``experiences`` and ``landings`` over the run.
+
+    For the run's own code they are views over the files. With ``read_only_sql`` (user SQL)
+    they are tables copied in memory, and then the connection is locked down: no file access
+    at all, no extensions, no configuration changes, so a statement can read the run's rows and
+    nothing else, and write nowhere."""
+    con = duckdb.connect(":memory:")
+    kind = "TABLE" if read_only_sql else "VIEW"
+    for table, schema in ((EXPERIENCES, EXPERIENCE_SCHEMA), (LANDINGS, LANDING_SCHEMA)):
+        if batch_files(run_dir, table):
+            glob = str(Path(run_dir).resolve() / table / "skill=*" / "batch-*.parquet")
+            con.execute(
+                f"CREATE {kind} {table} AS SELECT * FROM read_parquet("
+                f"{_quote(glob)}, hive_partitioning = true, union_by_name = true)"
+            )
+        else:
+            empty = schema.append(pa.field("skill", pa.string())).empty_table()
+            con.register(f"_{table}_empty", empty)
+            con.execute(f"CREATE {kind} {table} AS SELECT * FROM _{table}_empty")
+            con.unregister(f"_{table}_empty")
+    if read_only_sql:
+        con.execute("SET enable_external_access = false")
+        con.execute("SET autoinstall_known_extensions = false")
+        con.execute("SET autoload_known_extensions = false")
+        con.execute("SET lock_configuration = true")
+    return con
+
+
+def _quote(s: str) -> str:
+    return "'" + s.replace("'", "''") + "'"
+
+
+def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOutcome]]]:
+    """Every committed batch as the specs and outcomes it was written from, by batch number.
+
+    Used to resume: the curriculum replays these through its phases instead of simulating."""
+    from acrocur.action import Action
+    from acrocur.physics import FigureState
+    from acrocur.trial import LandingRecord
+
+    landings: dict[int, list[LandingRecord]] = {}
+    for path in batch_files(run_dir, LANDINGS):
+        for r in pq.read_table(path, schema=LANDING_SCHEMA).to_pylist():
+            state = FigureState(
+                time=r["time"], qpos=tuple(r["qpos"]), qvel=tuple(r["qvel"]),
+                com_x=r["com_x"], com_z=r["com_z"], com_vx=r["com_vx"], com_vz=r["com_vz"],
+                foot_x=r["foot_x"], pitch=r["pitch"], hip=r["hip"],
+            )
+            landings.setdefault(r["trial_id"], []).append(LandingRecord(
+                r["landing"], state, r["takeoff_time"], r["takeoff_foot_x"], r["peak_height"]))
+    batches: dict[int, tuple[list[TrialSpec], list[TrialOutcome]]] = {}
+    for path in batch_files(run_dir, EXPERIENCES):
+        skill = path.parent.name.split("=", 1)[1]
+        for r in pq.read_table(path, schema=EXPERIENCE_SCHEMA).to_pylist():
+            spec = TrialSpec(
+                trial_id=r["trial_id"], skill=skill, phase=r["phase"],
+                action=Action.from_list(r["action"]), batch=r["batch"],
+                init={} if r["init_speed"] is None else {"speed": r["init_speed"]},
+                request={c: r[f"req_{c}"] for c in TASK_COLUMNS if r[f"req_{c}"] is not None},
+            )
+            out = TrialOutcome(
+                trial_id=r["trial_id"], success=r["success"], failure=r["failure"],
+                achieved=dict(r["measures"]),
+                landings=tuple(sorted(landings.get(r["trial_id"], []), key=lambda L: L.index)),
+                sim_time=r["sim_time"], steps=r["steps"], wall_s=r["wall_s"],
+            )
+            specs, outs = batches.setdefault(r["batch"], ([], []))
+            specs.append(spec)
+            outs.append(out)
+    return batches

@@ -1,0 +1,203 @@
+"""What the commands do, as library functions: start or resume a run, run one phase by hand,
+ask a skill model for an action and simulate it.
+
+Everything is checked before anything is written: a bad body, skill, budget or a run folder of
+other settings fails with nothing on disk changed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from acrocur import morphology as morphology_mod
+from acrocur import run_folder, skill_model
+from acrocur.curriculum import DEFAULT_PLAN, Curriculum, load_plan, select
+from acrocur.experience_log import ExperienceLog
+from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.morphology import Morphology
+from acrocur.progress import Progress
+from acrocur.run_folder import RunConfig, RunError
+from acrocur.runner import TrialEvaluator, make_runner
+from acrocur.trial import TrialSpec
+
+DEFAULT_TRIALS = 2000
+DEFAULT_SEED = 1
+
+
+@dataclass(frozen=True)
+class LearnResult:
+    run_dir: Path
+    trials: int
+    wall_s: float
+    trials_per_s: float  # trials simulated by this call per second of wall time
+    models: dict[str, skill_model.ChainModel | None]
+
+
+def plan_run(run_dir: Path, *, morphology: str | None, trials: int | None,
+             skills: Sequence[str] | None, seed: int | None, timestep: float | None,
+             curriculum: Path | None = None) -> tuple[RunConfig, list]:
+    """Check a learn request against the body, the curriculum and an existing run folder."""
+    run_dir = Path(run_dir)
+    existing = run_folder.read(run_dir) if (run_dir / run_folder.RUN_TOML).exists() else None
+    if existing is None and run_dir.exists() and any(run_dir.iterdir()):
+        raise RunError(f"{run_dir} exists and is not a run folder (no run.toml); "
+                       f"name a new or empty folder")
+    if trials is not None and trials < 1:
+        raise RunError(f"--trials must be at least 1, got {trials}")
+    if timestep is not None and not (0 < timestep <= 0.01):
+        raise RunError(f"--timestep must be in (0, 0.01] s, got {timestep}")
+    if existing is not None:
+        morph = morphology_mod.resolve(morphology) if morphology else \
+            run_folder.stored_morphology(existing)
+        config = RunConfig(
+            morphology=morph,
+            seed=seed if seed is not None else existing["seed"],
+            timestep=timestep if timestep is not None else existing["timestep"],
+            trials=trials if trials is not None else existing["trials"],
+            skills=tuple(skills) if skills else tuple(existing["skills"]),
+        )
+        run_folder.check_compatible(existing, config, run_dir)
+        if config.trials < existing["trials"]:
+            raise RunError(f"{run_dir} has a budget of {existing['trials']} trials; "
+                           f"--trials can raise it, not lower it to {config.trials}")
+    else:
+        morph = morphology_mod.resolve(morphology or "C1")
+        plan = load_plan(curriculum or DEFAULT_PLAN)
+        config = RunConfig(
+            morphology=morph,
+            seed=seed if seed is not None else DEFAULT_SEED,
+            timestep=timestep if timestep is not None else DEFAULT_TIMESTEP,
+            trials=trials if trials is not None else DEFAULT_TRIALS,
+            skills=tuple(e.name for e in select(plan, skills)),
+        )
+    entries = select(load_plan(curriculum or DEFAULT_PLAN), config.skills)
+    if config.trials < 3 * len(entries):
+        raise RunError(f"--trials {config.trials} is too few for {len(entries)} skill(s); "
+                       f"give at least {3 * len(entries)}")
+    return config, entries
+
+
+def learn(run_dir: Path, config: RunConfig, entries: list, *, workers: int | None = None,
+          progress: Progress | None = None) -> LearnResult:
+    """Start or resume the curriculum in ``run_dir`` (already checked by :func:`plan_run`)."""
+    run_dir = Path(run_dir)
+    run_folder.write(run_dir, config)
+    log = _log(run_dir, config)
+    runner = make_runner(config.morphology, config.timestep, workers)
+    progress = progress or Progress(config.trials, enabled=False)
+    try:
+        curriculum = Curriculum(run_dir, config.morphology, log, runner, seed=config.seed,
+                                progress=progress)
+        models = curriculum.learn(entries, config.trials)
+    finally:
+        runner.close()
+        progress.close()
+    return LearnResult(run_dir, curriculum.next_trial, progress.elapsed, progress.rate, models)
+
+
+def _log(run_dir: Path, config: RunConfig) -> ExperienceLog:
+    return ExperienceLog(run_dir, run_id=config.run_id, morphology=config.morphology.name,
+                         digest=config.morphology.digest, seed=config.seed,
+                         timestep=config.timestep)
+
+
+def open_run(run_dir: Path) -> tuple[dict[str, Any], Morphology]:
+    doc = run_folder.read(run_dir)
+    return doc, run_folder.stored_morphology(doc)
+
+
+def query(run_dir: Path, skill: str, request: dict[str, float], *,
+          simulate: bool = False) -> dict[str, Any]:
+    """The action a skill model returns for a request; with ``simulate``, its outcome too."""
+    doc, morph = open_run(run_dir)
+    model = skill_model.load(run_dir, skill)
+    if model.param not in request:
+        raise RunError(f"a {skill} query needs --{model.param}")
+    value = request[model.param]
+    if not math.isfinite(value):
+        raise RunError(f"--{model.param} must be a finite number, got {value}")
+    action = model.action_for(value)
+    answer: dict[str, Any] = {
+        "skill": skill,
+        "request": dict(request),
+        "in_range": model.in_range(value),
+        "range": {model.param: list(model.verified) if model.verified else None},
+        "action": action.to_list(),
+    }
+    if simulate:
+        evaluator = TrialEvaluator(morph, doc["timestep"])
+        out = evaluator.evaluate(TrialSpec(-1, skill, "query", action, request=dict(request)))
+        answer["outcome"] = {
+            "success": out.success,
+            **{k: out.achieved[k] for k in evaluator.skill(skill).task_params if k in out.achieved},
+            "failure": out.failure,
+            "landings": len(out.landings),
+            "sim_time": out.sim_time,
+        }
+    return answer
+
+
+PHASE_DEFAULT_TRIALS = {"achieve": 200, "explore": 1200, "generalize": 600}
+
+
+def run_phase(run_dir: Path, skill_name: str, phase: str, *, trials: int | None = None,
+              workers: int | None = None, progress: Progress | None = None) -> str:
+    """One phase of one skill on an existing run, continuing its log (the curriculum by hand).
+
+    Achieve starts from the skill's seed action; explore from every success of the skill in the
+    log; generalize from the log's candidates, and writes the model."""
+    from acrocur.curriculum import candidate_query
+    from acrocur.experience_log import read_batches
+    from acrocur.phases.achieve import Achieve
+    from acrocur.phases.explore import Explore
+    from acrocur.phases.generalize import Generalize
+    from acrocur.skills import make_skill
+
+    doc, morph = open_run(run_dir)
+    skill = make_skill(skill_name, morph)
+    trials = trials or PHASE_DEFAULT_TRIALS[phase]
+    batches = read_batches(run_dir)
+    pairs = [(s, o) for specs, outs in batches.values() for s, o in zip(specs, outs, strict=True)]
+    successes = [(s, o) for s, o in pairs if s.skill == skill_name and o.success]
+    next_batch = max(batches, default=-1) + 1
+    seed = (doc["seed"], next_batch, 1000 + ("achieve", "explore", "generalize").index(phase))
+    config = RunConfig(morph, doc["seed"], doc["timestep"], doc["trials"], tuple(doc["skills"]))
+    runner = make_runner(morph, doc["timestep"], workers)
+    progress = progress or Progress(trials, enabled=False)
+    try:
+        curriculum = Curriculum(run_dir, morph, _log(run_dir, config), runner,
+                                seed=doc["seed"], progress=progress, replay=False)
+        curriculum.next_batch = next_batch
+        curriculum.next_trial = max((s.trial_id for s, _ in pairs), default=-1) + 1
+        if phase == "achieve":
+            p = Achieve(skill, seed=seed, budget=trials)
+        elif phase == "explore":
+            if not successes:
+                raise RunError(f"{run_dir} has no successful {skill_name} trial to explore "
+                               f"from; run acrocur achieve {run_dir} --skill {skill_name} first")
+            p = Explore(skill, seed=seed, budget=trials, starts=successes)
+        else:
+            query_sql = candidate_query(skill)
+            candidates = curriculum.candidates(query_sql)
+            if len(candidates) < 2:
+                raise RunError(f"{run_dir} has too few successful {skill_name} trials to "
+                               f"generalize; run acrocur explore {run_dir} --skill {skill_name}")
+            p = Generalize(skill, seed=seed, budget=trials, candidates=candidates,
+                           query=query_sql)
+        curriculum.drive(skill, p)
+    finally:
+        runner.close()
+        progress.close()
+    summary = f"{skill_name} {phase}: {p.used} trials"
+    if phase == "achieve":
+        summary += f", {'a success' if p.successes else 'no success yet'}"
+    elif phase == "explore":
+        summary += f", {len(p.archive)} cells filled"
+    elif p.model is not None:
+        skill_model.save(run_dir, p.model)
+        summary += f", verified range {p.model.verified}, reliability {p.model.reliability}"
+    return summary

@@ -1,0 +1,173 @@
+"""Morphology → MJCF, through ``mujoco.MjSpec``.
+
+The figure lives in the x–z plane (x forward, z up). The leg is the root body, free in the plane
+through two slides and a hinge about y; the body hangs on the hip hinge at the leg's top; the foot
+is fixed below the leg's lower end, or hinged there on a passive sprung ankle when the body file
+has an ``[ankle]`` section. Every geom collides with the ground and none with each other.
+
+The hip is driven by three actuators whose sum is the critically damped PD of spec §4, so the PD
+runs inside MuJoCo between the piece boundaries where the controls change:
+
+- ``hip_stiffness``: ctrl = kp  → force −kp·θ
+- ``hip_target``:    ctrl = kp·θd → force kp·θd
+- ``hip_damping``:   ctrl = kd  → force −kd·θ̇
+
+and the hip's ``actuatorfrcrange`` clips their sum to the torque limit, as a clip of τ would.
+"""
+
+from __future__ import annotations
+
+
+import mujoco
+
+from acrocur.morphology import Morphology
+
+DEFAULT_TIMESTEP = 0.0005  # s, the paper's
+
+# Names the rest of the code reads the model by.
+GROUND = "ground"
+LEG, BODY, FOOT = "leg", "body", "foot"
+ROOT_X, ROOT_Z, ROOT_ROT, HIP, ANKLE = "root_x", "root_z", "root_rot", "hip", "ankle"
+ACT_STIFFNESS, ACT_TARGET, ACT_DAMPING = "hip_stiffness", "hip_target", "hip_damping"
+SENSOR_FOOT, SENSOR_LEG, SENSOR_BODY = "foot_contact", "leg_contact", "body_contact"
+# Sites on the figure's extremities; the highest point is the highest site plus its radius.
+SITE_BODY_TOP, SITE_HIP, SITE_ANKLE, SITE_HEEL, SITE_TOE = "body_top", "hip", "ankle", "heel", "toe"
+
+# Collision filter: robot geoms touch the world's and never each other.
+_ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 1, 0
+_WORLD_CONTYPE, _WORLD_CONAFFINITY = 0, 1
+
+
+def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujoco.MjSpec:
+    """The MJCF of a body standing at the origin, with its foot's sole at z = 0."""
+    spec = mujoco.MjSpec()
+    spec.modelname = f"acrocur_{morph.name}"
+    spec.option.timestep = timestep
+    # Euler keeps the actuator PD explicit, so it equals a PD computed in Python step by step.
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    spec.compiler.degree = False
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
+
+    world = spec.worldbody
+    world.add_light(name="sun", pos=[0, -2, 4], dir=[0, 0.4, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    world.add_geom(
+        name=GROUND,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],  # infinite plane
+        friction=[morph.contact.friction, 0.005, 0.0001],
+        contype=_WORLD_CONTYPE,
+        conaffinity=_WORLD_CONAFFINITY,
+        rgba=[0.82, 0.82, 0.78, 1],
+    )
+
+    foot, leg, body = morph.foot, morph.leg, morph.body
+    ankle_height = 2 * foot.radius  # the leg's lower end sits on the foot capsule
+    leg_b = world.add_body(name=LEG, pos=[0, 0, ankle_height])
+    leg_b.add_joint(name=ROOT_X, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    leg_b.add_joint(name=ROOT_Z, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+    leg_b.add_joint(name=ROOT_ROT, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0])
+    _capsule(leg_b, LEG, (0, 0, 0), (0, 0, leg.length), leg.radius, leg.mass, morph)
+    leg_b.add_site(name=SITE_ANKLE, pos=[0, 0, 0], size=[leg.radius, 0, 0])
+
+    body_b = leg_b.add_body(name=BODY, pos=[0, 0, leg.length])
+    body_b.add_joint(
+        name=HIP,
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=[0, 1, 0],
+        limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        range=list(morph.hip.range),
+        armature=morph.hip.armature,
+        actfrclimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        actfrcrange=[-morph.hip.torque_limit, morph.hip.torque_limit],
+    )
+    _capsule(body_b, BODY, (0, 0, 0), (0, 0, body.length), body.radius, body.mass, morph)
+    body_b.add_site(name=SITE_HIP, pos=[0, 0, 0], size=[body.radius, 0, 0])
+    body_b.add_site(name=SITE_BODY_TOP, pos=[0, 0, body.length], size=[body.radius, 0, 0])
+
+    foot_b = leg_b.add_body(name=FOOT, pos=[0, 0, 0])
+    if morph.ankle is not None:
+        foot_b.add_joint(
+            name=ANKLE,
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=[0, 1, 0],
+            stiffness=morph.ankle.stiffness,
+            damping=morph.ankle.damping,
+            limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            range=list(morph.ankle.range),
+        )
+    half = foot.length / 2 - foot.radius
+    z = -foot.radius
+    _capsule(
+        foot_b, FOOT, (foot.offset - half, 0, z), (foot.offset + half, 0, z),
+        foot.radius, foot.mass, morph,
+    )
+    foot_b.add_site(name=SITE_HEEL, pos=[foot.offset - half, 0, z], size=[foot.radius, 0, 0])
+    foot_b.add_site(name=SITE_TOE, pos=[foot.offset + half, 0, z], size=[foot.radius, 0, 0])
+
+    _add_pd_actuators(spec)
+    _add_contact_sensors(spec)
+    spec.worldbody.add_camera(
+        name="side", pos=[0, -6, 1.0], xyaxes=[1, 0, 0, 0, 0, 1],
+        mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+    )
+    return spec
+
+
+def compile_model(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujoco.MjModel:
+    return build_spec(morph, timestep=timestep).compile()
+
+
+def to_xml(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> str:
+    spec = build_spec(morph, timestep=timestep)
+    spec.compile()  # to_xml needs a compiled spec
+    return spec.to_xml()
+
+
+def hip_inertia(morph: Morphology) -> float:
+    """kg·m²: the effective inertia I of the critically damped PD, kd = 2·sqrt(kp·I).
+
+    The body link's moment of inertia about the hip axis (a uniform rod, m·L²/3) plus the hip's
+    armature: what the hip drives when the leg is held by the ground, which is where the PD has
+    to be well damped. In flight the reduced inertia is smaller, so the PD is overdamped there,
+    never oscillating."""
+    return morph.body.mass * morph.body.length**2 / 3 + morph.hip.armature
+
+
+def _capsule(parent, name, p0, p1, radius, mass, morph) -> None:
+    parent.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[*p0, *p1],
+        size=[radius, 0, 0],
+        mass=mass,
+        friction=[morph.contact.friction, 0.005, 0.0001],
+        contype=_ROBOT_CONTYPE,
+        conaffinity=_ROBOT_CONAFFINITY,
+        condim=3,
+        rgba={LEG: [0.25, 0.45, 0.75, 1], BODY: [0.85, 0.45, 0.2, 1], FOOT: [0.2, 0.2, 0.2, 1]}[name],
+    )
+
+
+def _add_pd_actuators(spec: mujoco.MjSpec) -> None:
+    affine = mujoco.mjtGain.mjGAIN_AFFINE
+    for name, gain in ((ACT_STIFFNESS, [0, -1, 0]), (ACT_DAMPING, [0, 0, -1])):
+        act = spec.add_actuator(name=name, target=HIP, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.gaintype = affine
+        act.gainprm[:3] = gain
+        act.biastype = mujoco.mjtBias.mjBIAS_NONE
+    target = spec.add_actuator(name=ACT_TARGET, target=HIP, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    target.gainprm[0] = 1.0
+
+
+def _add_contact_sensors(spec: mujoco.MjSpec) -> None:
+    """Flags 'this geom touches anything of the world' (ground or terrain)."""
+    for sensor_name, geom in ((SENSOR_FOOT, FOOT), (SENSOR_LEG, LEG), (SENSOR_BODY, BODY)):
+        s = spec.add_sensor(name=sensor_name, type=mujoco.mjtSensor.mjSENS_CONTACT)
+        s.objtype = mujoco.mjtObj.mjOBJ_GEOM
+        s.objname = geom
+        s.reftype = mujoco.mjtObj.mjOBJ_BODY
+        s.refname = "world"
+        s.intprm[:3] = [1, 0, 1]  # data="found", reduce none, num=1
+
+

@@ -1,0 +1,67 @@
+"""Achieve: from the hand-made seed action, search for a first successful trial.
+
+The seed is tried first, alone. If it fails, CMA-ES (the ``cma`` package) searches the skill's
+unit cube around it, minimising the skill's achieve score (for hop: fewer landings before the
+fall is worse). The phase ends at the first success, or when its budget is spent.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+
+from acrocur.phases.base import Draft, Phase
+from acrocur.skills.base import Skill
+from acrocur.trial import TrialOutcome, TrialSpec
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # cma warns when matplotlib is missing; we never plot
+    import cma
+
+SIGMA0 = 0.08  # initial step size, in unit-cube coordinates
+POPSIZE = 16
+
+
+class Achieve(Phase):
+    name = "achieve"
+
+    def __init__(self, skill: Skill, *, seed: int, budget: int, start=None):
+        super().__init__(seed=seed, budget=budget)
+        self.skill = skill
+        self.start = start if start is not None else skill.seed_action()
+        self.successes: list[tuple[TrialSpec, TrialOutcome]] = []
+        self._es = None
+        self._asked: list[np.ndarray] = []
+
+    @property
+    def done(self) -> bool:
+        return bool(self.successes) or super().done
+
+    def ask(self, batch: int) -> list[Draft]:
+        if self.used == 0:
+            return [Draft(self.start)]
+        if self._es is None:
+            rng = np.random.default_rng([self.seed, 0])
+            self._es = cma.CMAEvolutionStrategy(
+                self.skill.space.to_unit(self.start), SIGMA0,
+                {
+                    "bounds": [0.0, 1.0],
+                    "popsize": POPSIZE,
+                    "seed": math.nan,  # leave numpy's global generator alone
+                    "randn": lambda *shape: rng.standard_normal(shape),
+                    "verbose": -9,
+                },
+            )
+        n = min(POPSIZE, self.remaining)
+        self._asked = list(self._es.ask())
+        return [Draft(self.skill.space.from_unit(x)) for x in self._asked[:n]]
+
+    def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
+        for spec, out in zip(specs, outcomes, strict=True):
+            if out.success:
+                self.successes.append((spec, out))
+        if self._es is not None and len(outcomes) == len(self._asked):
+            self._es.tell(self._asked, [self.skill.achieve_score(o) for o in outcomes])

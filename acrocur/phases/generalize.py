@@ -1,0 +1,199 @@
+"""Generalize: fit a chain model T → A from the log, and validate it with new trials.
+
+1. **Choose.** The candidates are the skill's successes in the log (a DuckDB query). Their task
+   parameter is cut into bins of ``BIN`` width; over the longest run of non-empty bins, dynamic
+   programming picks one candidate per bin so that neighbours are close in the action cube (the
+   interpolation between them stays on the manifold of successes) and steady (low spread).
+2. **Repair** (rounds of ``ROUND`` trials): requests drawn uniformly over the chain's span are
+   simulated. A success whose achieved parameter falls between the two anchors it was
+   interpolated from becomes an anchor itself: it is an exact experience on the chain. A segment
+   where a request failed gets the nearest explored success inside it as a new anchor, if any.
+3. **Verify** (the last ``VERIFY_SHARE`` of the budget, at least ``VERIFY_MIN`` trials): the
+   frozen model is queried at uniform random requests; the verified range is the widest interval
+   of requests in which at least ``RELIABILITY`` of them succeeded within tolerance, and the
+   reliability is the success share inside it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from acrocur.action import Action
+from acrocur.phases.base import Draft, Phase
+from acrocur.skill_model import Anchor, ChainModel
+from acrocur.skills.base import Skill
+from acrocur.trial import TrialOutcome, TrialSpec
+
+BIN = 0.1  # task-parameter bin of the initial chain, in its unit
+PER_BIN = 16  # candidates per bin considered by the chain search
+SPREAD_WEIGHT = 2.0  # cost of an anchor's spread against squared action distance
+ROUND = 64  # trials per repair round
+VERIFY_SHARE = 0.4  # of the phase budget, spent on verifying the frozen model
+VERIFY_MIN = 64
+RELIABILITY = 0.9  # the bar of spec §9
+MIN_SPACING = 0.01  # closest two anchors may be, in the parameter's unit
+
+
+@dataclass(frozen=True)
+class Candidate:
+    trial_id: int
+    action: Action
+    value: float  # achieved task parameter
+    spread: float
+
+
+class Generalize(Phase):
+    name = "generalize"
+
+    def __init__(self, skill: Skill, *, seed: int, budget: int,
+                 candidates: Sequence[Candidate], query: str = ""):
+        super().__init__(seed=seed, budget=budget)
+        self.skill = skill
+        self.param = skill.task_params[0]
+        self.tol = skill.tolerance[self.param]
+        self.candidates = list(candidates)
+        self.verify_n = min(budget, max(VERIFY_MIN, int(VERIFY_SHARE * budget)))
+        self.model = self._initial_chain(query) if candidates else None
+        self.verification: list[tuple[float, bool, float | None]] = []
+        self._used_candidates = {a.trial_id for a in self.model.anchors} if self.model else set()
+        self._asked_verification = False
+
+    @property
+    def done(self) -> bool:
+        return super().done or self.model is None or len(self.model.anchors) < 2
+
+    @property
+    def verifying(self) -> bool:
+        return self.remaining <= self.verify_n
+
+    # --- the initial chain ---------------------------------------------------------------
+    def _initial_chain(self, query: str) -> ChainModel:
+        space = self.skill.space
+        bins: dict[int, list[Candidate]] = {}
+        for c in self.candidates:
+            bins.setdefault(int(np.floor(c.value / BIN)), []).append(c)
+        run = _longest_run(sorted(bins))
+        layers = [sorted(bins[b], key=lambda c: (c.spread, c.trial_id))[:PER_BIN] for b in run]
+        xs = [[space.to_unit(c.action) for c in layer] for layer in layers]
+        # cost[i][k]: best chain cost ending in candidate k of layer i
+        cost = [np.array([SPREAD_WEIGHT * c.spread for c in layers[0]])]
+        back: list[np.ndarray] = []
+        for i in range(1, len(layers)):
+            prev = np.array(xs[i - 1])
+            cur = np.array(xs[i])
+            d2 = ((cur[:, None, :] - prev[None, :, :]) ** 2).sum(axis=2)
+            total = d2 + cost[-1][None, :]
+            back.append(total.argmin(axis=1))
+            node = np.array([SPREAD_WEIGHT * c.spread for c in layers[i]])
+            cost.append(total.min(axis=1) + node)
+        k = int(cost[-1].argmin())
+        chosen = [layers[-1][k]]
+        for i in range(len(layers) - 1, 0, -1):
+            k = int(back[i - 1][k])
+            chosen.append(layers[i - 1][k])
+        anchors = [Anchor(c.value, c.action, c.trial_id) for c in reversed(chosen)]
+        return ChainModel(self.skill.name, self.param, anchors, query=query, tolerance=self.tol)
+
+    # --- ask / tell ----------------------------------------------------------------------
+    def ask(self, batch: int) -> list[Draft]:
+        rng = self.rng(batch)
+        lo, hi = self.model.span
+        self._asked_verification = self.verifying
+        n = min(ROUND, self.remaining if self.verifying else self.remaining - self.verify_n)
+        values = rng.uniform(lo, hi, size=n)
+        return [Draft(self.model.action_for(float(v)), request={self.param: float(v)})
+                for v in values]
+
+    def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
+        if self._asked_verification:
+            for spec, out in zip(specs, outcomes, strict=True):
+                self.verification.append(self._judge(spec, out))
+            if self.remaining <= 0:
+                self._conclude()
+            return
+        failing: set[int] = set()
+        for spec, out in zip(specs, outcomes, strict=True):
+            request = spec.request[self.param]
+            i = self.model.segment(request)
+            a, b = self.model.anchors[i], self.model.anchors[i + 1]
+            achieved = out.achieved.get(self.param) if out.success else None
+            if achieved is not None and a.s < achieved < b.s and self._room_for(achieved):
+                self.model.insert(Anchor(achieved, spec.action, spec.trial_id))
+            elif achieved is None or abs(achieved - request) > self.tol:
+                failing.add(i)
+        for i in sorted(failing, reverse=True):
+            self._repair(i)
+
+    def _judge(self, spec: TrialSpec, out: TrialOutcome) -> tuple[float, bool, float | None]:
+        request = spec.request[self.param]
+        achieved = out.achieved.get(self.param) if out.success else None
+        ok = achieved is not None and abs(achieved - request) <= self.tol
+        return (request, ok, achieved)
+
+    def _room_for(self, value: float) -> bool:
+        s = [a.s for a in self.model.anchors]
+        return all(abs(value - v) >= MIN_SPACING for v in s)
+
+    def _repair(self, i: int) -> None:
+        """Put the explored success nearest the segment's midpoint (in the cube) inside it."""
+        if i + 1 >= len(self.model.anchors):
+            return
+        a, b = self.model.anchors[i], self.model.anchors[i + 1]
+        space = self.skill.space
+        mid = 0.5 * (space.to_unit(a.action) + space.to_unit(b.action))
+        inside = [c for c in self.candidates
+                  if a.s < c.value < b.s and c.trial_id not in self._used_candidates
+                  and self._room_for(c.value)]
+        if not inside:
+            return
+        best = min(inside, key=lambda c: (float(((space.to_unit(c.action) - mid) ** 2).sum()),
+                                          c.trial_id))
+        self._used_candidates.add(best.trial_id)
+        self.model.insert(Anchor(best.value, best.action, best.trial_id))
+
+    def _conclude(self) -> None:
+        """Verified range and reliability from the verification trials."""
+        results = sorted(self.verification)
+        lo_hi = _widest_reliable(results, RELIABILITY)
+        m = self.model
+        if lo_hi is None:
+            m.verified, m.reliability = None, 0.0
+        else:
+            i, j = lo_hi
+            inside = results[i : j + 1]
+            m.verified = (results[i][0], results[j][0])
+            m.reliability = sum(ok for _, ok, _ in inside) / len(inside)
+        m.validation = {
+            "trials": len(results),
+            "in_range": 0 if lo_hi is None else lo_hi[1] - lo_hi[0] + 1,
+            "successes": sum(ok for _, ok, _ in results),
+            "requests": [[r, ok] for r, ok, _ in results],
+        }
+
+
+def _longest_run(keys: list[int]) -> list[int]:
+    best: list[int] = []
+    run: list[int] = []
+    for k in keys:
+        run = run + [k] if run and k == run[-1] + 1 else [k]
+        if len(run) > len(best):
+            best = run
+    return best
+
+
+def _widest_reliable(results, share: float) -> tuple[int, int] | None:
+    """Indices (i, j) of the widest request interval whose success share is ≥ ``share``."""
+    n = len(results)
+    ok = np.cumsum([0] + [int(r[1]) for r in results])
+    best, width = None, -1.0
+    for i in range(n):
+        for j in range(i, n):
+            count = j - i + 1
+            if count >= 5 and (ok[j + 1] - ok[i]) >= share * count:
+                w = results[j][0] - results[i][0]
+                if w > width:
+                    best, width = (i, j), w
+    return best

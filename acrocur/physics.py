@@ -1,0 +1,118 @@
+"""A thin, named layer over ``MjData``: what the figure is doing, read by name, not by index.
+
+Everything else reads the simulation through :class:`Physics` (``foot_contact()``,
+``com()``, ``highest_point()``), so no other module indexes ``qpos`` by hand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from acrocur import model as names
+
+
+@dataclass(frozen=True)
+class FigureState:
+    """The figure at one instant, in world coordinates (m, m/s, rad, rad/s)."""
+
+    time: float  # s
+    qpos: tuple[float, ...]
+    qvel: tuple[float, ...]
+    com_x: float
+    com_z: float
+    com_vx: float
+    com_vz: float
+    foot_x: float  # x of the foot's centre
+    pitch: float  # rad, the leg's angle from vertical, positive tipped forward
+    hip: float  # rad
+
+
+class Physics:
+    """Named read-outs and controls of one acrobot model and its data."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None):
+        self.model = model
+        self.data = data if data is not None else mujoco.MjData(model)
+        m = model
+        jnt = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
+        self._q_x = m.jnt_qposadr[jnt(names.ROOT_X)]
+        self._q_z = m.jnt_qposadr[jnt(names.ROOT_Z)]
+        self._q_rot = m.jnt_qposadr[jnt(names.ROOT_ROT)]
+        self._q_hip = m.jnt_qposadr[jnt(names.HIP)]
+        self._v_hip = m.jnt_dofadr[jnt(names.HIP)]
+        act = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)  # noqa: E731
+        self._a_kp = act(names.ACT_STIFFNESS)
+        self._a_target = act(names.ACT_TARGET)
+        self._a_kd = act(names.ACT_DAMPING)
+        sensor = lambda n: m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n)]  # noqa: E731
+        self.sensor_foot = int(sensor(names.SENSOR_FOOT))
+        self.sensor_leg = int(sensor(names.SENSOR_LEG))
+        self.sensor_body = int(sensor(names.SENSOR_BODY))
+        self._leg_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, names.LEG)
+        self._foot_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FOOT)
+        site_names = (names.SITE_BODY_TOP, names.SITE_HIP, names.SITE_ANKLE,
+                      names.SITE_HEEL, names.SITE_TOE)
+        self._sites = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in site_names]
+        )
+        self._site_radius = m.site_size[self._sites, 0].copy()
+
+    # --- control -------------------------------------------------------------------------
+    def set_pd(self, kp: float, theta: float, kd: float) -> None:
+        """Hip torque becomes clip(kp·(theta − θ) − kd·θ̇) from the next step on."""
+        ctrl = self.data.ctrl
+        ctrl[self._a_kp] = kp
+        ctrl[self._a_target] = kp * theta
+        ctrl[self._a_kd] = kd
+
+    # --- read-outs -----------------------------------------------------------------------
+    def foot_contact(self) -> bool:
+        return self.data.sensordata[self.sensor_foot] > 0
+
+    def other_contact(self) -> tuple[bool, bool]:
+        """(leg touches the world, body touches the world)."""
+        sd = self.data.sensordata
+        return sd[self.sensor_leg] > 0, sd[self.sensor_body] > 0
+
+    def hip_angle(self) -> float:
+        return float(self.data.qpos[self._q_hip])
+
+    def hip_velocity(self) -> float:
+        return float(self.data.qvel[self._v_hip])
+
+    def hip_torque(self) -> float:
+        """N·m: the (clipped) actuator torque at the hip in the last step."""
+        return float(self.data.qfrc_actuator[self._v_hip])
+
+    def highest_point(self) -> float:
+        """m above z = 0 of the figure's highest surface point (site positions of the last step)."""
+        return float(np.max(self.data.site_xpos[self._sites, 2] + self._site_radius))
+
+    def state(self) -> FigureState:
+        """The current state, with COM and foot computed for the current qpos and qvel."""
+        m, d = self.model, self.data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        com = d.subtree_com[self._leg_body]
+        vel = d.subtree_linvel[self._leg_body]
+        return FigureState(
+            time=float(d.time),
+            qpos=tuple(float(v) for v in d.qpos),
+            qvel=tuple(float(v) for v in d.qvel),
+            com_x=float(com[0]),
+            com_z=float(com[2]),
+            com_vx=float(vel[0]),
+            com_vz=float(vel[2]),
+            foot_x=float(d.geom_xpos[self._foot_geom, 0]),
+            pitch=float(d.qpos[self._q_rot]),
+            hip=float(d.qpos[self._q_hip]),
+        )
+
+    def finite(self) -> bool:
+        d = self.data
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())

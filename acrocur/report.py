@@ -1,0 +1,81 @@
+"""The state of a run, per skill: trials by phase, successes, verified range beside the paper's,
+reliability. Read from the log (SQL) and the model files; nothing here simulates."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from acrocur import run_folder, skill_model
+from acrocur.experience_log import connect
+from acrocur.skills import SKILLS
+
+
+def build(run_dir: Path) -> dict[str, Any]:
+    doc = run_folder.read(run_dir)
+    con = connect(run_dir)
+    try:
+        total, sim_time, first, last = con.execute(
+            "SELECT count(*), coalesce(sum(sim_time), 0), min(created_at), max(created_at) "
+            "FROM experiences"
+        ).fetchone()
+        rows = con.execute(
+            "SELECT skill, phase, count(*), sum(success::int) FROM experiences "
+            "GROUP BY ALL ORDER BY min(trial_id)"
+        ).fetchall()
+    finally:
+        con.close()
+    skills: dict[str, Any] = {}
+    for skill, phase, n, ok in rows:
+        entry = skills.setdefault(skill, {"trials": 0, "successes": 0, "phases": {}})
+        entry["trials"] += n
+        entry["successes"] += int(ok or 0)
+        entry["phases"][phase] = n
+    for name, entry in skills.items():
+        entry["paper"] = {k: list(v) for k, v in SKILLS[name].paper_range.items()} \
+            if name in SKILLS else {}
+        try:
+            model = skill_model.load(run_dir, name)
+        except skill_model.ModelError:
+            entry.update(range=None, reliability=None, status="no model yet")
+            continue
+        entry["range"] = {model.param: list(model.verified)} if model.verified else None
+        entry["reliability"] = model.reliability
+        entry["validation_trials"] = model.validation.get("trials", 0)
+        entry["anchors"] = len(model.anchors)
+        entry["status"] = "learned" if model.verified else "no reliable range"
+    span = (last - first).total_seconds() if first is not None else 0.0
+    return {
+        "run": str(run_dir),
+        "morphology": doc["morphology"]["name"],
+        "seed": doc["seed"],
+        "timestep": doc["timestep"],
+        "budget": doc["trials"],
+        "trials": int(total),
+        "sim_time": float(sim_time),
+        "skills": skills,
+        "span_s": span,
+    }
+
+
+def format_table(doc: dict[str, Any]) -> str:
+    lines = [
+        f"run {doc['run']}: body {doc['morphology']}, seed {doc['seed']}, "
+        f"{doc['trials']}/{doc['budget']} trials, {doc['sim_time']:.0f} s simulated",
+        f"{'skill':<11}{'trials':>7}{'ok':>7}  {'phases':<34}{'verified range':<24}"
+        f"{'paper':<18}{'reliability':>11}",
+    ]
+    for name, s in doc["skills"].items():
+        phases = " ".join(f"{k} {v}" for k, v in s["phases"].items())
+        rng = _range_text(s.get("range"))
+        paper = _range_text(s.get("paper"))
+        rel = "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"
+        lines.append(f"{name:<11}{s['trials']:>7}{s['successes']:>7}  {phases:<34}{rng:<24}"
+                     f"{paper:<18}{rel:>11}")
+    return "\n".join(lines)
+
+
+def _range_text(r: dict[str, list[float]] | None) -> str:
+    if not r:
+        return "none"
+    return ", ".join(f"{k} {lo:.2f}–{hi:.2f}" for k, (lo, hi) in r.items())

@@ -1,0 +1,127 @@
+"""A run folder and its ``run.toml``: what the run is, so it can be checked, resumed and replayed.
+
+``run.toml`` records the body (its values in full, and their digest), the seed, the time step,
+the trial budget, the skills, and the versions of what produced the rows. Opening an existing
+run with other settings is refused with the difference named.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import os
+import platform
+import tomllib
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import tomli_w
+
+from acrocur import morphology as morphology_mod
+from acrocur.morphology import Morphology
+
+RUN_TOML = "run.toml"
+
+
+class RunError(ValueError):
+    """A run folder that cannot be used as asked; the message names the difference."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    morphology: Morphology
+    seed: int
+    timestep: float  # s
+    trials: int  # total trial budget
+    skills: tuple[str, ...]
+
+    @property
+    def run_id(self) -> str:
+        """Fixed by what defines the run's rows, so the same command gives the same rows."""
+        key = f"{self.morphology.digest}:{self.seed}:{self.timestep!r}"
+        return hashlib.sha256(key.encode()).hexdigest()[:12]
+
+
+def versions() -> dict[str, str]:
+    def version(dist: str) -> str:
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            return "unknown"
+
+    return {
+        "acrocur": version("acrocur"),
+        "mujoco": mujoco.__version__,
+        "numpy": version("numpy"),
+        "python": platform.python_version(),
+    }
+
+
+def write(run_dir: Path, config: RunConfig) -> None:
+    doc: dict[str, Any] = {
+        "run_id": config.run_id,
+        "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "seed": config.seed,
+        "timestep": config.timestep,
+        "trials": config.trials,
+        "skills": list(config.skills),
+        "morphology": {
+            "name": config.morphology.name,
+            "digest": config.morphology.digest,
+            "source": config.morphology.source,
+            "values": _toml_safe(config.morphology.to_dict()),
+        },
+        "versions": versions(),
+    }
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / RUN_TOML
+    tmp = path.with_name(f".{RUN_TOML}.tmp-{os.getpid()}")
+    tmp.write_text(tomli_w.dumps(doc))
+    os.replace(tmp, path)
+
+
+def read(run_dir: Path) -> dict[str, Any]:
+    path = Path(run_dir) / RUN_TOML
+    if not path.is_file():
+        raise RunError(f"{run_dir} is not a run folder (no {RUN_TOML}); start one with acrocur learn")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise RunError(f"{path}: not valid TOML: {e}") from None
+
+
+def stored_morphology(doc: dict[str, Any]) -> Morphology:
+    """The body exactly as the run recorded it."""
+    m = doc["morphology"]
+    return morphology_mod.from_dict(m["values"], source=f"run.toml ({m.get('source', '')})")
+
+
+def check_compatible(doc: dict[str, Any], config: RunConfig, run_dir: Path) -> None:
+    """Refuse to continue a run under other settings than it was started with."""
+    stored = doc["morphology"]
+    if stored["digest"] != config.morphology.digest:
+        raise RunError(
+            f"{run_dir} was started with body {stored['name']} (digest {stored['digest']}); "
+            f"this asks for {config.morphology.name} (digest {config.morphology.digest})"
+        )
+    for key, asked in (("seed", config.seed), ("timestep", config.timestep)):
+        if doc[key] != asked:
+            raise RunError(f"{run_dir} was started with {key} {doc[key]}; this asks for {asked}")
+
+
+def _toml_safe(d: dict[str, Any]) -> dict[str, Any]:
+    """TOML has no tuples and no None; lists and omitted keys stand for them."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if v is None:
+            continue
+        if isinstance(v, dict):
+            out[k] = _toml_safe(v)
+        elif isinstance(v, tuple):
+            out[k] = list(v)
+        else:
+            out[k] = v
+    return out

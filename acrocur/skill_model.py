@@ -1,0 +1,140 @@
+"""Skill models: the compact I × T → A mapping a skill's generalize phase fits.
+
+A :class:`ChainModel` is a chain of *anchors*, stored experiences ordered by the task parameter
+they achieved (for hop: the steady speed). A request between two anchors gets the action
+interpolated between theirs (linearly in durations and angles, geometrically in stiffness),
+the weight by where the request lies between the anchors' parameters. At an anchor the model
+returns that trial's action exactly, so there it is right by construction; the generalize phase
+picks the anchors so that the interpolations between them succeed too.
+
+A model is written as JSON in ``RUN/models/SKILL.json`` with its provenance: the ids of the
+anchor trials, the query that chose the candidates, and the verified range with the validation
+trials behind it.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from acrocur.action import Action, interpolate
+
+MODELS = "models"
+
+
+class ModelError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Anchor:
+    s: float  # the task parameter this anchor's trial achieved
+    action: Action
+    trial_id: int
+
+
+@dataclass
+class ChainModel:
+    skill: str
+    param: str  # the task parameter the chain runs along, e.g. "speed"
+    anchors: list[Anchor]
+    verified: tuple[float, float] | None = None  # range the validation trials support
+    reliability: float | None = None  # share of validation requests in range that succeeded
+    validation: dict[str, Any] = field(default_factory=dict)
+    query: str = ""  # the SQL that selected the candidate experiences
+    tolerance: float = 0.0  # how close an achieved parameter had to come to count as success
+
+    def __post_init__(self) -> None:
+        self.anchors = sorted(self.anchors, key=lambda a: a.s)
+        self._s = [a.s for a in self.anchors]
+
+    @property
+    def span(self) -> tuple[float, float]:
+        return (self._s[0], self._s[-1])
+
+    def in_range(self, value: float) -> bool:
+        return self.verified is not None and self.verified[0] <= value <= self.verified[1]
+
+    def action_for(self, value: float) -> Action:
+        """The action for a requested parameter; outside the anchors' span, the nearest end's."""
+        s = self._s
+        if value <= s[0]:
+            return self.anchors[0].action
+        if value >= s[-1]:
+            return self.anchors[-1].action
+        i = bisect.bisect_right(s, value) - 1
+        a, b = self.anchors[i], self.anchors[i + 1]
+        if b.s == a.s:
+            return a.action
+        return interpolate(a.action, b.action, (value - a.s) / (b.s - a.s))
+
+    def segment(self, value: float) -> int:
+        """Index i of the anchors [i, i+1] around a value, clamped to the chain."""
+        i = bisect.bisect_right(self._s, value) - 1
+        return min(max(i, 0), len(self.anchors) - 2)
+
+    def insert(self, anchor: Anchor) -> None:
+        i = bisect.bisect_left(self._s, anchor.s)
+        self.anchors.insert(i, anchor)
+        self._s.insert(i, anchor.s)
+
+    # --- files ---------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "chain",
+            "skill": self.skill,
+            "param": self.param,
+            "range": {self.param: list(self.verified)} if self.verified else {},
+            "reliability": self.reliability,
+            "tolerance": self.tolerance,
+            "validation": self.validation,
+            "query": self.query,
+            "trial_ids": [a.trial_id for a in self.anchors],
+            "anchors": [
+                {"s": a.s, "trial_id": a.trial_id, "action": a.action.to_list()}
+                for a in self.anchors
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ChainModel:
+        rng = d.get("range", {}).get(d["param"])
+        return cls(
+            skill=d["skill"],
+            param=d["param"],
+            anchors=[Anchor(a["s"], Action.from_list(a["action"]), a["trial_id"])
+                     for a in d["anchors"]],
+            verified=tuple(rng) if rng else None,
+            reliability=d.get("reliability"),
+            validation=d.get("validation", {}),
+            query=d.get("query", ""),
+            tolerance=d.get("tolerance", 0.0),
+        )
+
+
+def model_path(run_dir: Path, skill: str) -> Path:
+    return Path(run_dir) / MODELS / f"{skill}.json"
+
+
+def save(run_dir: Path, model: ChainModel) -> Path:
+    path = model_path(run_dir, model.skill)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(model.to_dict(), indent=1) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def load(run_dir: Path, skill: str) -> ChainModel:
+    path = model_path(run_dir, skill)
+    if not path.is_file():
+        raise ModelError(f"no {skill} model in {run_dir} (learn the skill first: "
+                         f"acrocur learn {run_dir} --skills {skill})")
+    try:
+        return ChainModel.from_dict(json.loads(path.read_text()))
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise ModelError(f"{path}: not a readable model ({e})") from None

@@ -1,0 +1,24 @@
+"""The skills acrocur can learn, by name."""
+
+from __future__ import annotations
+
+from acrocur.morphology import Morphology
+from acrocur.skills.base import Skill
+from acrocur.skills.hop import Hop
+
+SKILLS: dict[str, type[Skill]] = {cls.name: cls for cls in (Hop,)}
+
+
+class UnknownSkill(ValueError):
+    pass
+
+
+def skill_class(name: str) -> type[Skill]:
+    try:
+        return SKILLS[name]
+    except KeyError:
+        raise UnknownSkill(f"unknown skill {name!r}; known skills: {', '.join(SKILLS)}") from None
+
+
+def make_skill(name: str, morph: Morphology) -> Skill:
+    return skill_class(name)(morph)

@@ -1,0 +1,120 @@
+"""Hop: from rest, the same action at every landing; the task parameter is the steady speed.
+
+A hop trial emits the action ``HOPS`` times (at the start and at each landing) and ends at the
+last landing. Its speed αv is the mean horizontal COM speed over the steady hops, landings
+``STEADY_FROM`` to ``HOPS``:
+
+    αv = (x_com[HOPS] − x_com[STEADY_FROM]) / (t[HOPS] − t[STEADY_FROM])        (m/s)
+
+and ``spread`` is the standard deviation of the per-hop speeds over the same hops, a measure of
+how steady the gait is. A trial succeeds when every hop lands on the foot and the gait has
+settled: each steady hop's speed within ``STEADY_TOL`` of αv. A gait still speeding up or
+slowing down after ``STEADY_FROM`` hops has no steady speed to learn, and most such gaits fall a
+few hops later (failure reason ``unsteady``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from acrocur.action import Action, Piece
+from acrocur.action_space import ActionSpace
+from acrocur.model import hip_inertia
+from acrocur.simulator import Simulator
+from acrocur.skills.base import Skill, landing_records
+from acrocur.trial import TrialOutcome, TrialSpec
+
+HOPS = 16  # actions emitted in a hop trial
+STEADY_FROM = 8  # first landing of the steady part; the ones before are the start from rest
+STEADY_TOL = 0.25  # m/s: every steady hop's speed within this of αv, or the gait has not settled
+GRAVITY = 9.81  # m/s²
+UNSTEADY = "unsteady"
+
+
+class Hop(Skill):
+    name = "hop"
+    task_params = ("speed",)
+    explore_grid = {"speed": (0.0, 3.0, 0.05)}
+    tolerance = {"speed": 0.14}
+    paper_range = {"speed": (0.5, 1.9)}
+
+    def __init__(self, morph):
+        super().__init__(morph)
+        # Body-derived scales: a pendulum time of the body link, and the hip inertia, so the
+        # seed and the bounds mean the same motion on a body of other proportions.
+        self.tau = math.sqrt(morph.body.length / GRAVITY)  # s
+        self.inertia = hip_inertia(morph)  # kg·m²
+
+    def _kp(self, omega: float) -> float:
+        """N·m/rad giving the hip a natural frequency ``omega`` (rad/s)."""
+        return self.inertia * omega**2
+
+    @property
+    def space(self) -> ActionSpace:
+        lo, hi = self.morph.hip.range
+        return ActionSpace(
+            n_pieces=3,
+            duration=(0.08 * self.tau, 1.6 * self.tau),
+            theta=(max(lo, -1.5), min(hi, 1.5)),
+            kp=(self._kp(5.0), self._kp(70.0)),
+        )
+
+    def seed_action(self) -> Action:
+        """Lean the body forward, snap it back (the push-off), then hold it slightly forward."""
+        return Action(
+            (
+                Piece(round(0.6 * self.tau, 4), 0.8, round(self._kp(18.0), 2)),
+                Piece(round(0.5 * self.tau, 4), -0.3, round(self._kp(36.0), 2)),
+                Piece(0.0, 0.2, round(self._kp(18.0), 2)),
+            )
+        )
+
+    def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
+        sim.reset(*sim.rest_state())
+        ep = sim.run(lambda landing, k: spec.action if k < HOPS else None)
+        achieved: dict[str, float] = {}
+        failure = None
+        if ep.completed:
+            achieved = steady_speed(ep.landings)
+            if achieved["deviation"] > STEADY_TOL:
+                failure = UNSTEADY
+        else:
+            failure = f"{ep.reason} at action {len(ep.landings) + 1}"
+        return TrialOutcome(
+            trial_id=spec.trial_id,
+            success=failure is None,
+            failure=failure,
+            achieved=achieved,
+            landings=landing_records(ep),
+            sim_time=ep.time,
+            steps=ep.steps,
+        )
+
+    def achieve_score(self, outcome: TrialOutcome) -> float:
+        # More landings before the fall is closer to a hop that never falls; among gaits that
+        # stand, the steadier is closer to a success.
+        score = -float(len(outcome.landings))
+        if "deviation" in outcome.achieved:
+            score += min(outcome.achieved["deviation"], 1.0)
+        return score - (10.0 if outcome.success else 0.0)
+
+    def quality(self, outcome: TrialOutcome) -> float:
+        return -outcome.achieved["spread"]
+
+
+def steady_speed(landings) -> dict[str, float]:
+    """αv and the spread of the per-hop speeds (m/s) over landings STEADY_FROM … HOPS."""
+    steady = [L.state for L in landings[STEADY_FROM - 1 : HOPS]]
+    x = np.array([s.com_x for s in steady])
+    t = np.array([s.time for s in steady])
+    per_hop = np.diff(x) / np.diff(t)
+    speed = float((x[-1] - x[0]) / (t[-1] - t[0]))
+    return {
+        "speed": speed,
+        "spread": float(np.std(per_hop)),
+        "deviation": float(np.max(np.abs(per_hop - speed))),
+        "hop_length": float(np.mean(np.diff(x))),
+        "hop_time": float(np.mean(np.diff(t))),
+    }
