@@ -79,6 +79,10 @@ def interpolate(a: Action, b: Action, w: float) -> Action:
     are positive."""
     if a.n != b.n:
         raise ActionError(f"cannot interpolate actions of {a.n} and {b.n} pieces")
+    if w == 0.0:
+        return a
+    if w == 1.0:
+        return b
     return Action(
         tuple(
             Piece(

@@ -13,9 +13,10 @@ from pathlib import Path
 
 import click
 
-from acrocur import learning, report as report_mod
+from acrocur import learning
 from acrocur import model as model_mod
 from acrocur import morphology as morphology_mod
+from acrocur import report as report_mod
 from acrocur.action import ActionError
 from acrocur.curriculum import CurriculumError
 from acrocur.morphology import MorphologyError
@@ -76,14 +77,27 @@ def _skills_option(value: str | None) -> list[str] | None:
 
 @cli.command(context_settings=CONTEXT)
 @run_argument
-@click.option("--morphology", "-m", help="Body name (C1…C5) or path to a body TOML file. [default: C1]")
-@click.option("--trials", "-n", type=int, help=f"Total trial budget. [default: {learning.DEFAULT_TRIALS}]")
-@click.option("--skills", help="Comma-separated skills to learn, in curriculum order. [default: all]")
-@click.option("--workers", "-w", type=click.IntRange(min=1), help="Worker processes. [default: all cores]")
+@click.option(
+    "--morphology", "-m", help="Body name (C1…C5) or path to a body TOML file. [default: C1]"
+)
+@click.option(
+    "--trials", "-n", type=int, help=f"Total trial budget. [default: {learning.DEFAULT_TRIALS}]"
+)
+@click.option(
+    "--skills", help="Comma-separated skills to learn, in curriculum order. [default: all]"
+)
+@click.option(
+    "--workers", "-w", type=click.IntRange(min=1), help="Worker processes. [default: all cores]"
+)
 @click.option("--seed", type=int, help=f"Seed fixing the run. [default: {learning.DEFAULT_SEED}]")
-@click.option("--timestep", type=float, help=f"Physics time step, s. [default: {model_mod.DEFAULT_TIMESTEP}]")
-@click.option("--curriculum", type=click.Path(dir_okay=False, exists=True, path_type=Path),
-              help="A curriculum TOML file (order, dependencies, budget shares).")
+@click.option(
+    "--timestep", type=float, help=f"Physics time step, s. [default: {model_mod.DEFAULT_TIMESTEP}]"
+)
+@click.option(
+    "--curriculum",
+    type=click.Path(dir_okay=False, exists=True, path_type=Path),
+    help="A curriculum TOML file (order, dependencies, budget shares).",
+)
 def learn(run, morphology, trials, skills, workers, seed, timestep, curriculum):
     """Run the curriculum into RUN: start it, or resume it where it stopped.
 
@@ -92,13 +106,19 @@ def learn(run, morphology, trials, skills, workers, seed, timestep, curriculum):
       acrocur learn runs/c1 --morphology C1 --skills hop --trials 2000 --seed 1
     """
     config, entries = learning.plan_run(
-        run, morphology=morphology, trials=trials, skills=_skills_option(skills), seed=seed,
-        timestep=timestep, curriculum=curriculum,
+        run,
+        morphology=morphology,
+        trials=trials,
+        skills=_skills_option(skills),
+        seed=seed,
+        timestep=timestep,
+        curriculum=curriculum,
     )
-    result = learning.learn(run, config, entries, workers=workers,
-                            progress=Progress(config.trials))
-    click.echo(f"{result.trials} trials in {result.wall_s:.1f} s "
-               f"({result.trials_per_s:.1f} trials/s) into {run}")
+    result = learning.learn(run, config, entries, workers=workers, progress=Progress(config.trials))
+    click.echo(
+        f"{result.trials} trials in {result.wall_s:.1f} s "
+        f"({result.trials_per_s:.1f} trials/s) into {run}"
+    )
     click.echo(report_mod.format_table(report_mod.build(run)))
 
 
@@ -117,23 +137,29 @@ def query(run, skill, speed, length, height, simulate, as_json):
     Example:
       acrocur query runs/c1 hop --speed 1.2 --simulate --json
     """
-    request = {k: v for k, v in (("speed", speed), ("length", length), ("height", height))
-               if v is not None}
+    request = {
+        k: v for k, v in (("speed", speed), ("length", length), ("height", height)) if v is not None
+    }
     answer = learning.query(run, skill, request, simulate=simulate)
     if as_json:
         _emit_json(answer)
         return
     rng = next(iter(answer["range"].values()))
-    click.echo(f"{skill} {request}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified "
-               f"range {rng}")
+    click.echo(
+        f"{skill} {request}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified range {rng}"
+    )
     for i, p in enumerate(answer["action"]):
-        click.echo(f"  piece {i}: duration {p['duration']:.4f} s  theta {p['theta']:+.4f} rad  "
-                   f"kp {p['kp']:.1f} N·m/rad")
+        click.echo(
+            f"  piece {i}: duration {p['duration']:.4f} s  theta {p['theta']:+.4f} rad  "
+            f"kp {p['kp']:.1f} N·m/rad"
+        )
     if simulate:
         o = answer["outcome"]
         got = ", ".join(f"{k} {o[k]:.3f}" for k in request if k in o)
-        click.echo(f"  outcome: {'success' if o['success'] else 'FAILED: ' + str(o['failure'])}"
-                   f"{'; ' + got if got else ''}")
+        click.echo(
+            f"  outcome: {'success' if o['success'] else 'FAILED: ' + str(o['failure'])}"
+            f"{'; ' + got if got else ''}"
+        )
 
 
 @cli.command(context_settings=CONTEXT)
@@ -156,8 +182,13 @@ def report(run, as_json):
 @cli.command(context_settings=CONTEXT)
 @run_argument
 @click.argument("query")
-@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table",
-              show_default=True)
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["table", "csv", "json"]),
+    default="table",
+    show_default=True,
+)
 def sql(run, query, fmt):
     """Run read-only SQL over RUN's tables `experiences` and `landings`.
 
@@ -213,8 +244,9 @@ def _phase_command(phase: str):
     @click.option("--trials", "-n", type=click.IntRange(min=1), help="Trials for this phase.")
     @click.option("--workers", "-w", type=click.IntRange(min=1), help="Worker processes.")
     def command(run, skill, trials, workers):
-        result = learning.run_phase(run, skill, phase, trials=trials, workers=workers,
-                                    progress=Progress(trials or 0))
+        result = learning.run_phase(
+            run, skill, phase, trials=trials, workers=workers, progress=Progress(trials or 0)
+        )
         click.echo(result)
 
     command.help = (
@@ -284,8 +316,13 @@ def morphology_show(name, as_json):
 
 @morphology.command(name="export", context_settings=CONTEXT)
 @click.argument("name")
-@click.option("--timestep", type=float, default=model_mod.DEFAULT_TIMESTEP, show_default=True,
-              help="Physics time step, s.")
+@click.option(
+    "--timestep",
+    type=float,
+    default=model_mod.DEFAULT_TIMESTEP,
+    show_default=True,
+    help="Physics time step, s.",
+)
 def morphology_export(name, timestep):
     """Print a body's MJCF (as built through mujoco.MjSpec) on stdout.
 

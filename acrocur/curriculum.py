@@ -15,11 +15,11 @@ from pathlib import Path
 
 from acrocur import skill_model
 from acrocur.experience_log import ExperienceLog, connect, read_batches
+from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
 from acrocur.phases.base import Phase
 from acrocur.phases.explore import Explore
 from acrocur.phases.generalize import Candidate, Generalize
-from acrocur.morphology import Morphology
 from acrocur.runner import Runner
 from acrocur.skills import SKILLS, make_skill
 from acrocur.skills.base import Skill
@@ -50,8 +50,10 @@ def load_plan(path: Path = DEFAULT_PLAN) -> list[SkillEntry]:
     for i, raw in enumerate(doc.get("skill", [])):
         name = raw.get("name")
         if name not in SKILLS:
-            raise CurriculumError(f"{path}: skill[{i}] names unknown skill {name!r}; "
-                                  f"known skills: {', '.join(SKILLS)}")
+            raise CurriculumError(
+                f"{path}: skill[{i}] names unknown skill {name!r}; "
+                f"known skills: {', '.join(SKILLS)}"
+            )
         share = raw.get("share")
         if not isinstance(share, int | float) or share <= 0:
             raise CurriculumError(f"{path}: skill[{i}].share must be a positive number")
@@ -86,8 +88,17 @@ ProgressFn = Callable[[str, str, int, int], None]  # skill, phase, trials done, 
 class Curriculum:
     """Runs (or resumes) the curriculum of one run folder."""
 
-    def __init__(self, run_dir: Path, morph: Morphology, log: ExperienceLog, runner: Runner, *,
-                 seed: int, progress: ProgressFn | None = None, replay: bool = True):
+    def __init__(
+        self,
+        run_dir: Path,
+        morph: Morphology,
+        log: ExperienceLog,
+        runner: Runner,
+        *,
+        seed: int,
+        progress: ProgressFn | None = None,
+        replay: bool = True,
+    ):
         self.run_dir = Path(run_dir)
         self.morph = morph
         self.log = log
@@ -100,7 +111,9 @@ class Curriculum:
         self.next_batch = 0
         self.successes = 0
 
-    def learn(self, entries: Sequence[SkillEntry], total: int) -> dict[str, skill_model.ChainModel | None]:
+    def learn(
+        self, entries: Sequence[SkillEntry], total: int
+    ) -> dict[str, skill_model.ChainModel | None]:
         budgets = split_budget(entries, total)
         models = {}
         for index, entry in enumerate(entries):
@@ -111,16 +124,25 @@ class Curriculum:
     def learn_skill(self, skill: Skill, index: int, budget: int) -> skill_model.ChainModel | None:
         generalize_budget = int(round(budget * GENERALIZE_SHARE))
         search_budget = budget - generalize_budget
-        achieve = Achieve(skill, seed=(self.seed, index, 0),
-                          budget=max(1, int(ACHIEVE_SHARE * budget)))
+        achieve = Achieve(
+            skill, seed=(self.seed, index, 0), budget=max(1, int(ACHIEVE_SHARE * budget))
+        )
         self.drive(skill, achieve)
-        explore = Explore(skill, seed=(self.seed, index, 1),
-                          budget=search_budget - achieve.used, starts=achieve.successes)
+        explore = Explore(
+            skill,
+            seed=(self.seed, index, 1),
+            budget=search_budget - achieve.used,
+            starts=achieve.successes,
+        )
         self.drive(skill, explore)
         query = candidate_query(skill)
-        generalize = Generalize(skill, seed=(self.seed, index, 2),
-                                budget=budget - achieve.used - explore.used,
-                                candidates=self.candidates(query), query=query)
+        generalize = Generalize(
+            skill,
+            seed=(self.seed, index, 2),
+            budget=budget - achieve.used - explore.used,
+            candidates=self.candidates(query),
+            query=query,
+        )
         self.drive(skill, generalize)
         if generalize.model is None:
             return None
@@ -133,8 +155,15 @@ class Curriculum:
             if not drafts:
                 break
             specs = [
-                TrialSpec(self.next_trial + i, skill.name, phase.name, d.action,
-                          batch=self.next_batch, init=d.init, request=d.request)
+                TrialSpec(
+                    self.next_trial + i,
+                    skill.name,
+                    phase.name,
+                    d.action,
+                    batch=self.next_batch,
+                    init=d.init,
+                    request=d.request,
+                )
                 for i, d in enumerate(drafts)
             ]
             outcomes = self._evaluate(skill.name, specs)
@@ -166,8 +195,10 @@ class Curriculum:
             rows = con.execute(query).fetchall()
         finally:
             con.close()
-        return [Candidate(tid, Action.from_list(action), value, spread)
-                for tid, action, value, spread in rows]
+        return [
+            Candidate(tid, Action.from_list(action), value, spread)
+            for tid, action, value, spread in rows
+        ]
 
 
 def candidate_query(skill: Skill) -> str:

@@ -78,49 +78,61 @@ LANDING_SCHEMA = pa.schema(
 class ExperienceLog:
     """Appends batches to a run folder and opens SQL views over them."""
 
-    def __init__(self, run_dir: Path, *, run_id: str, morphology: str, digest: str,
-                 seed: int, timestep: float):
+    def __init__(
+        self,
+        run_dir: Path,
+        *,
+        run_id: str,
+        morphology: str,
+        digest: str,
+        seed: int,
+        timestep: float,
+    ):
         self.run_dir = Path(run_dir)
         self.run_id, self.morphology, self.digest = run_id, morphology, digest
         self.seed, self.timestep = seed, timestep
 
-    def append(self, batch: int, skill: str, specs: Sequence[TrialSpec],
-               outcomes: Sequence[TrialOutcome]) -> None:
+    def append(
+        self, batch: int, skill: str, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]
+    ) -> None:
         """Write one batch: its landings, then (the commit point) its trials."""
         name = f"batch-{batch:06d}.parquet"
         now = dt.datetime.now(dt.UTC)
-        _write_atomic(self.run_dir / LANDINGS / f"skill={skill}" / name,
-                      landing_table(outcomes))
-        _write_atomic(self.run_dir / EXPERIENCES / f"skill={skill}" / name,
-                      self.experience_table(batch, specs, outcomes, now))
+        _write_atomic(self.run_dir / LANDINGS / f"skill={skill}" / name, landing_table(outcomes))
+        _write_atomic(
+            self.run_dir / EXPERIENCES / f"skill={skill}" / name,
+            self.experience_table(batch, specs, outcomes, now),
+        )
 
     def experience_table(self, batch, specs, outcomes, now) -> pa.Table:
         rows = []
         for spec, out in zip(specs, outcomes, strict=True):
             if spec.trial_id != out.trial_id:
                 raise ValueError(f"outcome {out.trial_id} does not answer spec {spec.trial_id}")
-            rows.append({
-                "trial_id": spec.trial_id,
-                "run_id": self.run_id,
-                "batch": batch,
-                "created_at": now,
-                "phase": spec.phase,
-                "morphology": self.morphology,
-                "morphology_digest": self.digest,
-                "seed": self.seed,
-                "timestep": self.timestep,
-                "init_speed": spec.init.get("speed"),
-                "action": spec.action.to_list(),
-                **{f"req_{c}": spec.request.get(c) for c in TASK_COLUMNS},
-                **{c: out.achieved.get(c) for c in TASK_COLUMNS},
-                "measures": list(out.achieved.items()),
-                "success": out.success,
-                "failure": out.failure,
-                "landings": len(out.landings),
-                "sim_time": out.sim_time,
-                "steps": out.steps,
-                "wall_s": out.wall_s,
-            })
+            rows.append(
+                {
+                    "trial_id": spec.trial_id,
+                    "run_id": self.run_id,
+                    "batch": batch,
+                    "created_at": now,
+                    "phase": spec.phase,
+                    "morphology": self.morphology,
+                    "morphology_digest": self.digest,
+                    "seed": self.seed,
+                    "timestep": self.timestep,
+                    "init_speed": spec.init.get("speed"),
+                    "action": spec.action.to_list(),
+                    **{f"req_{c}": spec.request.get(c) for c in TASK_COLUMNS},
+                    **{c: out.achieved.get(c) for c in TASK_COLUMNS},
+                    "measures": list(out.achieved.items()),
+                    "success": out.success,
+                    "failure": out.failure,
+                    "landings": len(out.landings),
+                    "sim_time": out.sim_time,
+                    "steps": out.steps,
+                    "wall_s": out.wall_s,
+                }
+            )
         return pa.Table.from_pylist(rows, schema=EXPERIENCE_SCHEMA)
 
 
@@ -129,13 +141,25 @@ def landing_table(outcomes: Sequence[TrialOutcome]) -> pa.Table:
     for out in outcomes:
         for L in out.landings:
             s = L.state
-            rows.append({
-                "trial_id": out.trial_id, "landing": L.index, "time": s.time,
-                "com_x": s.com_x, "com_z": s.com_z, "com_vx": s.com_vx, "com_vz": s.com_vz,
-                "pitch": s.pitch, "hip": s.hip, "foot_x": s.foot_x,
-                "takeoff_time": L.takeoff_time, "takeoff_foot_x": L.takeoff_foot_x,
-                "peak_height": L.peak_height, "qpos": list(s.qpos), "qvel": list(s.qvel),
-            })
+            rows.append(
+                {
+                    "trial_id": out.trial_id,
+                    "landing": L.index,
+                    "time": s.time,
+                    "com_x": s.com_x,
+                    "com_z": s.com_z,
+                    "com_vx": s.com_vx,
+                    "com_vz": s.com_vz,
+                    "pitch": s.pitch,
+                    "hip": s.hip,
+                    "foot_x": s.foot_x,
+                    "takeoff_time": L.takeoff_time,
+                    "takeoff_foot_x": L.takeoff_foot_x,
+                    "peak_height": L.peak_height,
+                    "qpos": list(s.qpos),
+                    "qvel": list(s.qvel),
+                }
+            )
     return pa.Table.from_pylist(rows, schema=LANDING_SCHEMA)
 
 
@@ -203,27 +227,44 @@ def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOu
     for path in batch_files(run_dir, LANDINGS):
         for r in pq.read_table(path, schema=LANDING_SCHEMA).to_pylist():
             state = FigureState(
-                time=r["time"], qpos=tuple(r["qpos"]), qvel=tuple(r["qvel"]),
-                com_x=r["com_x"], com_z=r["com_z"], com_vx=r["com_vx"], com_vz=r["com_vz"],
-                foot_x=r["foot_x"], pitch=r["pitch"], hip=r["hip"],
+                time=r["time"],
+                qpos=tuple(r["qpos"]),
+                qvel=tuple(r["qvel"]),
+                com_x=r["com_x"],
+                com_z=r["com_z"],
+                com_vx=r["com_vx"],
+                com_vz=r["com_vz"],
+                foot_x=r["foot_x"],
+                pitch=r["pitch"],
+                hip=r["hip"],
             )
-            landings.setdefault(r["trial_id"], []).append(LandingRecord(
-                r["landing"], state, r["takeoff_time"], r["takeoff_foot_x"], r["peak_height"]))
+            landings.setdefault(r["trial_id"], []).append(
+                LandingRecord(
+                    r["landing"], state, r["takeoff_time"], r["takeoff_foot_x"], r["peak_height"]
+                )
+            )
     batches: dict[int, tuple[list[TrialSpec], list[TrialOutcome]]] = {}
     for path in batch_files(run_dir, EXPERIENCES):
         skill = path.parent.name.split("=", 1)[1]
         for r in pq.read_table(path, schema=EXPERIENCE_SCHEMA).to_pylist():
             spec = TrialSpec(
-                trial_id=r["trial_id"], skill=skill, phase=r["phase"],
-                action=Action.from_list(r["action"]), batch=r["batch"],
+                trial_id=r["trial_id"],
+                skill=skill,
+                phase=r["phase"],
+                action=Action.from_list(r["action"]),
+                batch=r["batch"],
                 init={} if r["init_speed"] is None else {"speed": r["init_speed"]},
                 request={c: r[f"req_{c}"] for c in TASK_COLUMNS if r[f"req_{c}"] is not None},
             )
             out = TrialOutcome(
-                trial_id=r["trial_id"], success=r["success"], failure=r["failure"],
+                trial_id=r["trial_id"],
+                success=r["success"],
+                failure=r["failure"],
                 achieved=dict(r["measures"]),
                 landings=tuple(sorted(landings.get(r["trial_id"], []), key=lambda L: L.index)),
-                sim_time=r["sim_time"], steps=r["steps"], wall_s=r["wall_s"],
+                sim_time=r["sim_time"],
+                steps=r["steps"],
+                wall_s=r["wall_s"],
             )
             specs, outs = batches.setdefault(r["batch"], ([], []))
             specs.append(spec)

@@ -37,22 +37,33 @@ class LearnResult:
     models: dict[str, skill_model.ChainModel | None]
 
 
-def plan_run(run_dir: Path, *, morphology: str | None, trials: int | None,
-             skills: Sequence[str] | None, seed: int | None, timestep: float | None,
-             curriculum: Path | None = None) -> tuple[RunConfig, list]:
+def plan_run(
+    run_dir: Path,
+    *,
+    morphology: str | None,
+    trials: int | None,
+    skills: Sequence[str] | None,
+    seed: int | None,
+    timestep: float | None,
+    curriculum: Path | None = None,
+) -> tuple[RunConfig, list]:
     """Check a learn request against the body, the curriculum and an existing run folder."""
     run_dir = Path(run_dir)
     existing = run_folder.read(run_dir) if (run_dir / run_folder.RUN_TOML).exists() else None
     if existing is None and run_dir.exists() and any(run_dir.iterdir()):
-        raise RunError(f"{run_dir} exists and is not a run folder (no run.toml); "
-                       f"name a new or empty folder")
+        raise RunError(
+            f"{run_dir} exists and is not a run folder (no run.toml); name a new or empty folder"
+        )
     if trials is not None and trials < 1:
         raise RunError(f"--trials must be at least 1, got {trials}")
     if timestep is not None and not (0 < timestep <= 0.01):
         raise RunError(f"--timestep must be in (0, 0.01] s, got {timestep}")
     if existing is not None:
-        morph = morphology_mod.resolve(morphology) if morphology else \
-            run_folder.stored_morphology(existing)
+        morph = (
+            morphology_mod.resolve(morphology)
+            if morphology
+            else run_folder.stored_morphology(existing)
+        )
         config = RunConfig(
             morphology=morph,
             seed=seed if seed is not None else existing["seed"],
@@ -62,8 +73,10 @@ def plan_run(run_dir: Path, *, morphology: str | None, trials: int | None,
         )
         run_folder.check_compatible(existing, config, run_dir)
         if config.trials < existing["trials"]:
-            raise RunError(f"{run_dir} has a budget of {existing['trials']} trials; "
-                           f"--trials can raise it, not lower it to {config.trials}")
+            raise RunError(
+                f"{run_dir} has a budget of {existing['trials']} trials; "
+                f"--trials can raise it, not lower it to {config.trials}"
+            )
     else:
         morph = morphology_mod.resolve(morphology or "C1")
         plan = load_plan(curriculum or DEFAULT_PLAN)
@@ -76,13 +89,21 @@ def plan_run(run_dir: Path, *, morphology: str | None, trials: int | None,
         )
     entries = select(load_plan(curriculum or DEFAULT_PLAN), config.skills)
     if config.trials < 3 * len(entries):
-        raise RunError(f"--trials {config.trials} is too few for {len(entries)} skill(s); "
-                       f"give at least {3 * len(entries)}")
+        raise RunError(
+            f"--trials {config.trials} is too few for {len(entries)} skill(s); "
+            f"give at least {3 * len(entries)}"
+        )
     return config, entries
 
 
-def learn(run_dir: Path, config: RunConfig, entries: list, *, workers: int | None = None,
-          progress: Progress | None = None) -> LearnResult:
+def learn(
+    run_dir: Path,
+    config: RunConfig,
+    entries: list,
+    *,
+    workers: int | None = None,
+    progress: Progress | None = None,
+) -> LearnResult:
     """Start or resume the curriculum in ``run_dir`` (already checked by :func:`plan_run`)."""
     run_dir = Path(run_dir)
     run_folder.write(run_dir, config)
@@ -90,8 +111,9 @@ def learn(run_dir: Path, config: RunConfig, entries: list, *, workers: int | Non
     runner = make_runner(config.morphology, config.timestep, workers)
     progress = progress or Progress(config.trials, enabled=False)
     try:
-        curriculum = Curriculum(run_dir, config.morphology, log, runner, seed=config.seed,
-                                progress=progress)
+        curriculum = Curriculum(
+            run_dir, config.morphology, log, runner, seed=config.seed, progress=progress
+        )
         models = curriculum.learn(entries, config.trials)
     finally:
         runner.close()
@@ -100,9 +122,14 @@ def learn(run_dir: Path, config: RunConfig, entries: list, *, workers: int | Non
 
 
 def _log(run_dir: Path, config: RunConfig) -> ExperienceLog:
-    return ExperienceLog(run_dir, run_id=config.run_id, morphology=config.morphology.name,
-                         digest=config.morphology.digest, seed=config.seed,
-                         timestep=config.timestep)
+    return ExperienceLog(
+        run_dir,
+        run_id=config.run_id,
+        morphology=config.morphology.name,
+        digest=config.morphology.digest,
+        seed=config.seed,
+        timestep=config.timestep,
+    )
 
 
 def open_run(run_dir: Path) -> tuple[dict[str, Any], Morphology]:
@@ -110,8 +137,9 @@ def open_run(run_dir: Path) -> tuple[dict[str, Any], Morphology]:
     return doc, run_folder.stored_morphology(doc)
 
 
-def query(run_dir: Path, skill: str, request: dict[str, float], *,
-          simulate: bool = False) -> dict[str, Any]:
+def query(
+    run_dir: Path, skill: str, request: dict[str, float], *, simulate: bool = False
+) -> dict[str, Any]:
     """The action a skill model returns for a request; with ``simulate``, its outcome too."""
     doc, morph = open_run(run_dir)
     model = skill_model.load(run_dir, skill)
@@ -144,8 +172,15 @@ def query(run_dir: Path, skill: str, request: dict[str, float], *,
 PHASE_DEFAULT_TRIALS = {"achieve": 200, "explore": 1200, "generalize": 600}
 
 
-def run_phase(run_dir: Path, skill_name: str, phase: str, *, trials: int | None = None,
-              workers: int | None = None, progress: Progress | None = None) -> str:
+def run_phase(
+    run_dir: Path,
+    skill_name: str,
+    phase: str,
+    *,
+    trials: int | None = None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+) -> str:
     """One phase of one skill on an existing run, continuing its log (the curriculum by hand).
 
     Achieve starts from the skill's seed action; explore from every success of the skill in the
@@ -169,25 +204,35 @@ def run_phase(run_dir: Path, skill_name: str, phase: str, *, trials: int | None 
     runner = make_runner(morph, doc["timestep"], workers)
     progress = progress or Progress(trials, enabled=False)
     try:
-        curriculum = Curriculum(run_dir, morph, _log(run_dir, config), runner,
-                                seed=doc["seed"], progress=progress, replay=False)
+        curriculum = Curriculum(
+            run_dir,
+            morph,
+            _log(run_dir, config),
+            runner,
+            seed=doc["seed"],
+            progress=progress,
+            replay=False,
+        )
         curriculum.next_batch = next_batch
         curriculum.next_trial = max((s.trial_id for s, _ in pairs), default=-1) + 1
         if phase == "achieve":
             p = Achieve(skill, seed=seed, budget=trials)
         elif phase == "explore":
             if not successes:
-                raise RunError(f"{run_dir} has no successful {skill_name} trial to explore "
-                               f"from; run acrocur achieve {run_dir} --skill {skill_name} first")
+                raise RunError(
+                    f"{run_dir} has no successful {skill_name} trial to explore "
+                    f"from; run acrocur achieve {run_dir} --skill {skill_name} first"
+                )
             p = Explore(skill, seed=seed, budget=trials, starts=successes)
         else:
             query_sql = candidate_query(skill)
             candidates = curriculum.candidates(query_sql)
             if len(candidates) < 2:
-                raise RunError(f"{run_dir} has too few successful {skill_name} trials to "
-                               f"generalize; run acrocur explore {run_dir} --skill {skill_name}")
-            p = Generalize(skill, seed=seed, budget=trials, candidates=candidates,
-                           query=query_sql)
+                raise RunError(
+                    f"{run_dir} has too few successful {skill_name} trials to "
+                    f"generalize; run acrocur explore {run_dir} --skill {skill_name}"
+                )
+            p = Generalize(skill, seed=seed, budget=trials, candidates=candidates, query=query_sql)
         curriculum.drive(skill, p)
     finally:
         runner.close()

@@ -17,7 +17,6 @@ and the hip's ``actuatorfrcrange`` clips their sum to the torque limit, as a cli
 
 from __future__ import annotations
 
-
 import mujoco
 
 from acrocur.morphology import Morphology
@@ -50,7 +49,9 @@ def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujo
     spec.visual.global_.offheight = 720
 
     world = spec.worldbody
-    world.add_light(name="sun", pos=[0, -2, 4], dir=[0, 0.4, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    world.add_light(
+        name="sun", pos=[0, -2, 4], dir=[0, 0.4, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    )
     world.add_geom(
         name=GROUND,
         type=mujoco.mjtGeom.mjGEOM_PLANE,
@@ -99,8 +100,13 @@ def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujo
     half = foot.length / 2 - foot.radius
     z = -foot.radius
     _capsule(
-        foot_b, FOOT, (foot.offset - half, 0, z), (foot.offset + half, 0, z),
-        foot.radius, foot.mass, morph,
+        foot_b,
+        FOOT,
+        (foot.offset - half, 0, z),
+        (foot.offset + half, 0, z),
+        foot.radius,
+        foot.mass,
+        morph,
     )
     foot_b.add_site(name=SITE_HEEL, pos=[foot.offset - half, 0, z], size=[foot.radius, 0, 0])
     foot_b.add_site(name=SITE_TOE, pos=[foot.offset + half, 0, z], size=[foot.radius, 0, 0])
@@ -108,7 +114,9 @@ def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujo
     _add_pd_actuators(spec)
     _add_contact_sensors(spec)
     spec.worldbody.add_camera(
-        name="side", pos=[0, -6, 1.0], xyaxes=[1, 0, 0, 0, 0, 1],
+        name="side",
+        pos=[0, -6, 1.0],
+        xyaxes=[1, 0, 0, 0, 0, 1],
         mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
     )
     return spec
@@ -145,7 +153,9 @@ def _capsule(parent, name, p0, p1, radius, mass, morph) -> None:
         contype=_ROBOT_CONTYPE,
         conaffinity=_ROBOT_CONAFFINITY,
         condim=3,
-        rgba={LEG: [0.25, 0.45, 0.75, 1], BODY: [0.85, 0.45, 0.2, 1], FOOT: [0.2, 0.2, 0.2, 1]}[name],
+        rgba={LEG: [0.25, 0.45, 0.75, 1], BODY: [0.85, 0.45, 0.2, 1], FOOT: [0.2, 0.2, 0.2, 1]}[
+            name
+        ],
     )
 
 
@@ -169,5 +179,3 @@ def _add_contact_sensors(spec: mujoco.MjSpec) -> None:
         s.reftype = mujoco.mjtObj.mjOBJ_BODY
         s.refname = "world"
         s.intprm[:3] = [1, 0, 1]  # data="found", reduce none, num=1
-
-

@@ -50,7 +50,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "offset": Field("m", "forward shift of the foot's centre from the leg axis", "real"),
     },
     "hip": {
-        "range": Field("rad", "hip angle limits [lo, hi]; positive leans the body forward", "range"),
+        "range": Field(
+            "rad", "hip angle limits [lo, hi]; positive leans the body forward", "range"
+        ),
         "torque_limit": Field("N·m", "largest hip torque the motor can give"),
         "armature": Field("kg·m²", "rotor inertia added to the hip", "nonnegative"),
     },
@@ -172,7 +174,9 @@ def resolve(name_or_path: str) -> Morphology:
             if path.stem.lower() == name_or_path.lower():
                 return load_file(path)
     known = ", ".join(known_names()) or "none"
-    raise MorphologyError(f"unknown body {name_or_path!r}; known bodies: {known} (or give a .toml path)")
+    raise MorphologyError(
+        f"unknown body {name_or_path!r}; known bodies: {known} (or give a .toml path)"
+    )
 
 
 def load_file(path: Path | str) -> Morphology:
@@ -224,11 +228,15 @@ def _check_geometry(sections: dict[str, dict], source: str) -> None:
     """Values each fine alone but impossible together."""
     foot = sections["foot"]
     if foot["length"] <= 2 * foot["radius"]:
-        raise MorphologyError(f"{source}: field foot.length ({foot['length']} m) must exceed "
-                              f"twice foot.radius ({foot['radius']} m)")
+        raise MorphologyError(
+            f"{source}: field foot.length ({foot['length']} m) must exceed "
+            f"twice foot.radius ({foot['radius']} m)"
+        )
     if abs(foot["offset"]) >= foot["length"] / 2:
-        raise MorphologyError(f"{source}: field foot.offset ({foot['offset']} m) puts the leg "
-                              f"off the foot; keep it within ±foot.length/2")
+        raise MorphologyError(
+            f"{source}: field foot.offset ({foot['offset']} m) puts the leg "
+            f"off the foot; keep it within ±foot.length/2"
+        )
     lo, hi = sections["hip"]["range"]
     if not lo < 0 < hi:
         raise MorphologyError(f"{source}: field hip.range {[lo, hi]} must contain 0 (upright)")

@@ -53,8 +53,13 @@ class Physics:
         self.sensor_body = int(sensor(names.SENSOR_BODY))
         self._leg_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, names.LEG)
         self._foot_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FOOT)
-        site_names = (names.SITE_BODY_TOP, names.SITE_HIP, names.SITE_ANKLE,
-                      names.SITE_HEEL, names.SITE_TOE)
+        site_names = (
+            names.SITE_BODY_TOP,
+            names.SITE_HIP,
+            names.SITE_ANKLE,
+            names.SITE_HEEL,
+            names.SITE_TOE,
+        )
         self._sites = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in site_names]
         )

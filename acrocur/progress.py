@@ -1,4 +1,4 @@
-"""Progress of long work on a terminal: trials done, successes, rate, time left; silent in a pipe."""
+"""Progress of long work on a terminal: trials, successes, rate, time left; silent in a pipe."""
 
 from __future__ import annotations
 

@@ -32,8 +32,9 @@ def build(run_dir: Path) -> dict[str, Any]:
         entry["successes"] += int(ok or 0)
         entry["phases"][phase] = n
     for name, entry in skills.items():
-        entry["paper"] = {k: list(v) for k, v in SKILLS[name].paper_range.items()} \
-            if name in SKILLS else {}
+        entry["paper"] = (
+            {k: list(v) for k, v in SKILLS[name].paper_range.items()} if name in SKILLS else {}
+        )
         try:
             model = skill_model.load(run_dir, name)
         except skill_model.ModelError:
@@ -62,16 +63,18 @@ def format_table(doc: dict[str, Any]) -> str:
     lines = [
         f"run {doc['run']}: body {doc['morphology']}, seed {doc['seed']}, "
         f"{doc['trials']}/{doc['budget']} trials, {doc['sim_time']:.0f} s simulated",
-        f"{'skill':<11}{'trials':>7}{'ok':>7}  {'phases':<34}{'verified range':<24}"
-        f"{'paper':<18}{'reliability':>11}",
+        f"{'skill':<11}{'trials':>7}{'ok':>7}  {'phases':<40}{'verified range':<22}"
+        f"{'paper':<20}{'reliability':>11}",
     ]
     for name, s in doc["skills"].items():
         phases = " ".join(f"{k} {v}" for k, v in s["phases"].items())
         rng = _range_text(s.get("range"))
         paper = _range_text(s.get("paper"))
         rel = "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"
-        lines.append(f"{name:<11}{s['trials']:>7}{s['successes']:>7}  {phases:<34}{rng:<24}"
-                     f"{paper:<18}{rel:>11}")
+        lines.append(
+            f"{name:<11}{s['trials']:>7}{s['successes']:>7}  {phases:<40}{rng:<22}"
+            f"{paper:<20}{rel:>11}"
+        )
     return "\n".join(lines)
 
 

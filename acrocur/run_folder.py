@@ -24,6 +24,7 @@ from acrocur import morphology as morphology_mod
 from acrocur.morphology import Morphology
 
 RUN_TOML = "run.toml"
+REQUIRED = ("run_id", "seed", "timestep", "trials", "skills", "morphology")
 
 
 class RunError(ValueError):
@@ -86,11 +87,17 @@ def write(run_dir: Path, config: RunConfig) -> None:
 def read(run_dir: Path) -> dict[str, Any]:
     path = Path(run_dir) / RUN_TOML
     if not path.is_file():
-        raise RunError(f"{run_dir} is not a run folder (no {RUN_TOML}); start one with acrocur learn")
+        raise RunError(
+            f"{run_dir} is not a run folder (no {RUN_TOML}); start one with acrocur learn"
+        )
     try:
-        return tomllib.loads(path.read_text())
+        doc = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise RunError(f"{path}: not valid TOML: {e}") from None
+    for key in REQUIRED:
+        if key not in doc:
+            raise RunError(f"{path}: field {key!r} is missing; is this a run folder?")
+    return doc
 
 
 def stored_morphology(doc: dict[str, Any]) -> Morphology:

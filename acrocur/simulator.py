@@ -35,7 +35,11 @@ MAX_SPEED = 200.0  # m/s or rad/s in any coordinate: beyond it the simulation ha
 
 # What ended an episode. "done": the controller asked for no further action.
 DONE, FALL_LEG, FALL_BODY, NO_LANDING, DIVERGED = (
-    "done", "fall:leg", "fall:body", "no-landing", "diverged",
+    "done",
+    "fall:leg",
+    "fall:body",
+    "no-landing",
+    "diverged",
 )
 
 
@@ -48,7 +52,7 @@ class Landing:
     state: FigureState
     takeoff_time: float  # s, start of the flight
     takeoff_foot_x: float  # m, foot x at take-off
-    peak_height: float  # m, highest point of the figure since the previous landing (nan: untracked)
+    peak_height: float | None  # m, highest point of the figure in the flight; None: untracked
 
 
 @dataclass
@@ -156,7 +160,7 @@ class Simulator:
                         state=ph.state(),
                         takeoff_time=takeoff_step * self.timestep,
                         takeoff_foot_x=takeoff_foot_x,
-                        peak_height=peak if track_height else math.nan,
+                        peak_height=peak if track_height else None,
                     )
                     ep.landings.append(landing)
                     action = controller(landing, emitted)

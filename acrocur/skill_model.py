@@ -1,11 +1,12 @@
 """Skill models: the compact I × T → A mapping a skill's generalize phase fits.
 
 A :class:`ChainModel` is a chain of *anchors*, stored experiences ordered by the task parameter
-they achieved (for hop: the steady speed). A request between two anchors gets the action
-interpolated between theirs (linearly in durations and angles, geometrically in stiffness),
-the weight by where the request lies between the anchors' parameters. At an anchor the model
-returns that trial's action exactly, so there it is right by construction; the generalize phase
-picks the anchors so that the interpolations between them succeed too.
+they achieved (for hop: the steady speed). Between two neighbouring anchors a segment either
+*blends* — the request gets the action interpolated between theirs (linearly in durations and
+angles, geometrically in stiffness), weighted by where the request lies between the anchors'
+parameters — or, where validation showed the blend leaves the manifold of successes, returns
+the *nearest* anchor's action. At an anchor the model returns that trial's action exactly, so it
+is right there by construction; the generalize phase picks anchors whose blends succeed.
 
 A model is written as JSON in ``RUN/models/SKILL.json`` with its provenance: the ids of the
 anchor trials, the query that chose the candidates, and the verified range with the validation
@@ -15,6 +16,7 @@ trials behind it.
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import json
 import os
 from dataclasses import dataclass, field
@@ -35,6 +37,7 @@ class Anchor:
     s: float  # the task parameter this anchor's trial achieved
     action: Action
     trial_id: int
+    blend: bool = True  # whether the segment from this anchor to the next one blends
 
 
 @dataclass
@@ -68,9 +71,10 @@ class ChainModel:
             return self.anchors[-1].action
         i = bisect.bisect_right(s, value) - 1
         a, b = self.anchors[i], self.anchors[i + 1]
-        if b.s == a.s:
-            return a.action
-        return interpolate(a.action, b.action, (value - a.s) / (b.s - a.s))
+        w = (value - a.s) / (b.s - a.s)
+        if not a.blend:
+            return a.action if w < 0.5 else b.action
+        return interpolate(a.action, b.action, w)
 
     def segment(self, value: float) -> int:
         """Index i of the anchors [i, i+1] around a value, clamped to the chain."""
@@ -78,9 +82,25 @@ class ChainModel:
         return min(max(i, 0), len(self.anchors) - 2)
 
     def insert(self, anchor: Anchor) -> None:
+        """Add an anchor; it splits a segment, and both halves keep that segment's mode."""
         i = bisect.bisect_left(self._s, anchor.s)
+        if 0 < i <= len(self.anchors):
+            anchor = dataclasses.replace(anchor, blend=self.anchors[i - 1].blend)
         self.anchors.insert(i, anchor)
         self._s.insert(i, anchor.s)
+
+    def stop_blending(self, i: int) -> None:
+        """Segment i returns its nearest anchor from now on."""
+        self.anchors[i] = dataclasses.replace(self.anchors[i], blend=False)
+
+    @property
+    def blend_share(self) -> float:
+        """Share of the chain's span whose segments blend."""
+        a = self.anchors
+        total = a[-1].s - a[0].s
+        if total <= 0:
+            return 0.0
+        return sum(b.s - x.s for x, b in zip(a, a[1:], strict=False) if x.blend) / total
 
     # --- files ---------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -94,8 +114,9 @@ class ChainModel:
             "validation": self.validation,
             "query": self.query,
             "trial_ids": [a.trial_id for a in self.anchors],
+            "blend_share": self.blend_share,
             "anchors": [
-                {"s": a.s, "trial_id": a.trial_id, "action": a.action.to_list()}
+                {"s": a.s, "trial_id": a.trial_id, "blend": a.blend, "action": a.action.to_list()}
                 for a in self.anchors
             ],
         }
@@ -106,8 +127,10 @@ class ChainModel:
         return cls(
             skill=d["skill"],
             param=d["param"],
-            anchors=[Anchor(a["s"], Action.from_list(a["action"]), a["trial_id"])
-                     for a in d["anchors"]],
+            anchors=[
+                Anchor(a["s"], Action.from_list(a["action"]), a["trial_id"], a.get("blend", True))
+                for a in d["anchors"]
+            ],
             verified=tuple(rng) if rng else None,
             reliability=d.get("reliability"),
             validation=d.get("validation", {}),
@@ -132,8 +155,10 @@ def save(run_dir: Path, model: ChainModel) -> Path:
 def load(run_dir: Path, skill: str) -> ChainModel:
     path = model_path(run_dir, skill)
     if not path.is_file():
-        raise ModelError(f"no {skill} model in {run_dir} (learn the skill first: "
-                         f"acrocur learn {run_dir} --skills {skill})")
+        raise ModelError(
+            f"no {skill} model in {run_dir} (learn the skill first: "
+            f"acrocur learn {run_dir} --skills {skill})"
+        )
     try:
         return ChainModel.from_dict(json.loads(path.read_text()))
     except (json.JSONDecodeError, KeyError, TypeError) as e:

@@ -1,4 +1,4 @@
-"""Trials as plain data: what to run (:class:`TrialSpec`) and what came of it (:class:`TrialOutcome`).
+"""Trials as plain data: what to run (a :class:`TrialSpec`) and what came of it.
 
 A spec carries everything a worker needs, so a batch of specs can be evaluated anywhere (a
 process pool, a cluster) and gives the same outcome there: the simulation is deterministic and
@@ -32,7 +32,7 @@ class LandingRecord:
     state: FigureState
     takeoff_time: float  # s
     takeoff_foot_x: float  # m
-    peak_height: float  # m, nan where not tracked
+    peak_height: float | None  # m, None where not tracked
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,8 @@ class Achieve(Phase):
         if self._es is None:
             rng = np.random.default_rng([self.seed, 0])
             self._es = cma.CMAEvolutionStrategy(
-                self.skill.space.to_unit(self.start), SIGMA0,
+                self.skill.space.to_unit(self.start),
+                SIGMA0,
                 {
                     "bounds": [0.0, 1.0],
                     "popsize": POPSIZE,

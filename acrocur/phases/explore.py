@@ -1,15 +1,22 @@
 """Explore: vary successful actions to collect successes over a wide range of outcomes.
 
-A MAP-Elites search (quality-diversity): the skill's task-parameter space is cut into cells
-(``Skill.explore_grid``); each cell keeps the best success found in it (``Skill.quality``). A
-batch mutates elites drawn from the archive: half from any cell, half from the cells at the edges
-of what has been reached, since the range grows only there. Mutations are Gaussian in the unit
-cube with a step drawn per child from ``SIGMAS``, small steps refining, large ones jumping.
+A quality-diversity search in the style of CMA-ME. The skill's task-parameter space is cut into
+cells (``Skill.explore_grid``); each cell keeps its best success (``Skill.quality``), and every
+success of the phase is offered to it. Each batch is made of
+
+- **frontier emitters**, one per dimension and direction whose edge of the grid is not reached
+  yet: a CMA-ES started at the elite on that frontier, maximising progress along its direction
+  over successes (failures ranked by how long they stood). An emitter that has not moved the
+  frontier for ``PATIENCE`` generations restarts from the frontier's elite, so the search climbs
+  outward step by step, a curriculum of targets;
+- **mutations** of elites drawn uniformly from the archive, Gaussian in the unit cube with a
+  step drawn from ``SIGMAS``, which fill the range in between with more, and steadier, successes.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -19,14 +26,17 @@ from acrocur.phases.base import Draft, Phase
 from acrocur.skills.base import Skill
 from acrocur.trial import TrialOutcome, TrialSpec
 
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # cma warns when matplotlib is missing; we never plot
+    import cma
+
 BATCH = 32
-SIGMAS = (0.02, 0.05, 0.1)  # mutation steps, unit-cube coordinates
-EDGE_SHARE = 0.5  # share of parents taken from the archive's edge cells
-PUSH_SHARE = 0.5  # share of children stepped outward along a local fit of the outcome map
-PUSH_NEIGHBOURS = 24  # successes the local linear fit uses
-PUSH_CELLS = 2.0  # how far outward a push aims, in cells
-PUSH_MAX_STEP = 0.12  # longest push, unit-cube coordinates
-PUSH_NOISE = 0.015
+EMITTER_POPSIZE = 12
+EMITTER_SIGMA = 0.05  # unit-cube step of a (re)started emitter
+PATIENCE = 5  # generations without frontier progress before an emitter restarts
+QUALITY_WEIGHT = 2.0  # what a unit of quality is worth against a unit of progress
+EMITTERS_PER_DIRECTION = 2
+SIGMAS = (0.02, 0.05)  # mutation steps, unit-cube coordinates
 
 
 @dataclass(frozen=True)
@@ -34,19 +44,84 @@ class Elite:
     x: np.ndarray  # (dim,) unit-cube coordinates
     quality: float
     trial_id: int
+    descriptor: tuple[float, ...]
+
+
+class FrontierEmitter:
+    """CMA-ES pushing one grid dimension ``d`` in ``direction`` (+1 up, −1 down)."""
+
+    def __init__(self, d: int, direction: int, seed: tuple[int, ...]):
+        self.d, self.direction, self.seed = d, direction, seed
+        self.restarts = 0
+        self.es = None
+        self.best = -math.inf  # frontier value (times direction) when the emitter last moved it
+        self.stale = 0
+        self._asked: list[np.ndarray] = []
+
+    def ask(self, start: np.ndarray, frontier: float) -> list[np.ndarray]:
+        if self.es is None or self.stale >= PATIENCE:
+            rng = np.random.default_rng([*self.seed, self.restarts])
+            self.restarts += 1
+            self.es = cma.CMAEvolutionStrategy(
+                start,
+                EMITTER_SIGMA,
+                {
+                    "bounds": [0.0, 1.0],
+                    "popsize": EMITTER_POPSIZE,
+                    "seed": math.nan,
+                    "randn": lambda *shape: rng.standard_normal(shape),
+                    "verbose": -9,
+                },
+            )
+            self.best = self.direction * frontier
+            self.stale = 0
+        self._asked = [np.asarray(x) for x in self.es.ask()]
+        return self._asked
+
+    def tell(self, outcomes: Sequence[tuple[bool, float, float, int]]) -> None:
+        """``(success, value along d, quality, landings)`` for each asked point, in order."""
+        scores, moved = [], False
+        for ok, value, quality, landings in outcomes:
+            if ok:
+                progress = self.direction * value
+                # steadier successes are better parents for the next step out
+                scores.append(-progress - QUALITY_WEIGHT * quality)
+                if progress > self.best + 1e-9:
+                    self.best, moved = progress, True
+            else:
+                scores.append(100.0 - landings)  # any success beats any failure
+        self.es.tell(self._asked, scores)
+        self.stale = 0 if moved else self.stale + 1
 
 
 class Explore(Phase):
     name = "explore"
 
-    def __init__(self, skill: Skill, *, seed: int, budget: int,
-                 starts: Sequence[tuple[TrialSpec, TrialOutcome]] = ()):
+    def __init__(
+        self,
+        skill: Skill,
+        *,
+        seed: tuple[int, ...],
+        budget: int,
+        starts: Sequence[tuple[TrialSpec, TrialOutcome]] = (),
+    ):
         super().__init__(seed=seed, budget=budget)
         self.skill = skill
         self.archive: dict[tuple[int, ...], Elite] = {}
-        self.points: list[tuple[np.ndarray, tuple[float, ...]]] = []  # every success (x, descriptor)
+        grid = list(skill.explore_grid.values())
+        self.emitters = [
+            FrontierEmitter(d, direction, (*seed, d, direction + 1, k))
+            for d in range(len(grid))
+            for direction in (+1, -1)
+            for k in range(EMITTERS_PER_DIRECTION)
+        ]
+        self._plan: list[tuple[FrontierEmitter | None, int]] = []
         for spec, out in starts:
             self._offer(spec, out)
+
+    @property
+    def done(self) -> bool:
+        return super().done or not self.archive
 
     def cell(self, descriptor: tuple[float, ...]) -> tuple[int, ...]:
         return tuple(
@@ -55,75 +130,72 @@ class Explore(Phase):
         )
 
     def ask(self, batch: int) -> list[Draft]:
-        if not self.archive:
-            return []  # nothing to vary: achieve found no success
         rng = self.rng(batch)
+        n = min(BATCH, self.remaining)
+        xs: list[np.ndarray] = []
+        self._plan = []
+        for emitter in self._open_emitters():
+            if len(xs) + EMITTER_POPSIZE > n:
+                break
+            elite = self._frontier(emitter)
+            asked = emitter.ask(elite.x, elite.descriptor[emitter.d])
+            self._plan.append((emitter, len(asked)))
+            xs.extend(asked)
         cells = sorted(self.archive)
-        edges = self._edge_cells(cells)
-        drafts = []
-        for _ in range(min(BATCH, self.remaining)):
-            pool = edges if rng.random() < EDGE_SHARE else cells
-            key = pool[rng.integers(len(pool))]
-            parent = self.archive[key]
-            child = None
-            if rng.random() < PUSH_SHARE:
-                child = self._push(key, parent, rng)
-            if child is None:
-                sigma = SIGMAS[rng.integers(len(SIGMAS))]
-                child = parent.x + rng.normal(0.0, sigma, parent.x.shape)
-            drafts.append(Draft(self.skill.space.from_unit(np.clip(child, 0.0, 1.0))))
-        return drafts
+        mutations = n - len(xs)
+        for _ in range(mutations):
+            parent = self.archive[cells[rng.integers(len(cells))]]
+            sigma = SIGMAS[rng.integers(len(SIGMAS))]
+            xs.append(parent.x + rng.normal(0.0, sigma, parent.x.shape))
+        if mutations:
+            self._plan.append((None, mutations))
+        return [Draft(self.skill.space.from_unit(np.clip(x, 0.0, 1.0))) for x in xs]
 
-    def _push(self, key, parent: Elite, rng: np.random.Generator) -> np.ndarray | None:
-        """A step from ``parent`` that a linear fit of nearby successes predicts moves its
-        outcome ``PUSH_CELLS`` cells outward along one dimension of the grid."""
-        if len(self.points) < PUSH_NEIGHBOURS:
-            return None
-        xs = np.array([p[0] for p in self.points])
-        ys = np.array([p[1] for p in self.points])
-        near = np.argsort(((xs - parent.x) ** 2).sum(axis=1))[:PUSH_NEIGHBOURS]
-        dx = xs[near] - parent.x
-        dy = ys[near] - ys[near[0]]
-        # ridge least squares for J in dy ≈ dx @ J, J (dim, n_params)
-        jac = np.linalg.solve(dx.T @ dx + 1e-4 * np.eye(dx.shape[1]), dx.T @ dy)
-        d = int(rng.integers(len(key)))
-        widths = [w for (_, _, w) in self.skill.explore_grid.values()]
-        target = np.zeros(len(key))
-        target[d] = PUSH_CELLS * widths[d] * (1 if rng.random() < 0.5 else -1)
-        step = np.linalg.pinv(jac.T) @ target  # least-norm step with the predicted effect
-        norm = float(np.linalg.norm(step))
-        if not np.isfinite(norm) or norm == 0:
-            return None
-        if norm > PUSH_MAX_STEP:
-            step *= PUSH_MAX_STEP / norm
-        return parent.x + step + rng.normal(0.0, PUSH_NOISE, parent.x.shape)
+    def _open_emitters(self) -> list[FrontierEmitter]:
+        """Emitters whose direction still has grid left to reach."""
+        grid = list(self.skill.explore_grid.values())
+        out = []
+        for e in self.emitters:
+            lo, hi, width = grid[e.d]
+            edge = e.direction * max(e.direction * x.descriptor[e.d] for x in self.archive.values())
+            if (e.direction > 0 and edge < hi - width) or (e.direction < 0 and edge >= lo + width):
+                out.append(e)
+        return out
 
-    @property
-    def done(self) -> bool:
-        return super().done or not self.archive
-
-    def _edge_cells(self, cells: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
-        """Cells at the low or high end of the reached range, along each dimension."""
-        edges = set()
-        for d in range(len(cells[0])):
-            lo = min(c[d] for c in cells)
-            hi = max(c[d] for c in cells)
-            edges.update(c for c in cells if c[d] in (lo, hi))
-        return sorted(edges)
+    def _frontier(self, emitter: FrontierEmitter) -> Elite:
+        """The elite furthest along the emitter's direction, steadiness counting too."""
+        return max(
+            self.archive.values(),
+            key=lambda e: (
+                emitter.direction * e.descriptor[emitter.d] + QUALITY_WEIGHT * e.quality,
+                e.trial_id,
+            ),
+        )
 
     def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
+        i = 0
+        for emitter, count in self._plan:
+            if emitter is not None:
+                emitter.tell([self._summary(o, emitter.d) for o in outcomes[i : i + count]])
+            i += count
         for spec, out in zip(specs, outcomes, strict=True):
             if out.success:
                 self._offer(spec, out)
+
+    def _summary(self, out: TrialOutcome, d: int) -> tuple[bool, float, float, int]:
+        descriptor = self.skill.descriptor(out) if out.success else None
+        if descriptor is None:
+            return (False, 0.0, 0.0, len(out.landings))
+        return (True, descriptor[d], self.skill.quality(out), len(out.landings))
 
     def _offer(self, spec: TrialSpec, out: TrialOutcome) -> None:
         descriptor = self.skill.descriptor(out)
         if descriptor is None:
             return
         key = self.cell(descriptor)
-        x = self.skill.space.to_unit(spec.action)
-        self.points.append((x, descriptor))
         quality = self.skill.quality(out)
         held = self.archive.get(key)
         if held is None or quality > held.quality:
-            self.archive[key] = Elite(x, quality, spec.trial_id)
+            self.archive[key] = Elite(
+                self.skill.space.to_unit(spec.action), quality, spec.trial_id, descriptor
+            )

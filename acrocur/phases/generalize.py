@@ -1,13 +1,14 @@
 """Generalize: fit a chain model T → A from the log, and validate it with new trials.
 
 1. **Choose.** The candidates are the skill's successes in the log (a DuckDB query). Their task
-   parameter is cut into bins of ``BIN`` width; over the longest run of non-empty bins, dynamic
+   parameter is cut into bins of ``BIN`` width; over the widest run of non-empty bins (gaps
+   allowed while the nearest anchor would still be within tolerance), dynamic
    programming picks one candidate per bin so that neighbours are close in the action cube (the
    interpolation between them stays on the manifold of successes) and steady (low spread).
 2. **Repair** (rounds of ``ROUND`` trials): requests drawn uniformly over the chain's span are
-   simulated. A success whose achieved parameter falls between the two anchors it was
-   interpolated from becomes an anchor itself: it is an exact experience on the chain. A segment
-   where a request failed gets the nearest explored success inside it as a new anchor, if any.
+   simulated. A success whose achieved parameter falls between the two anchors it was blended
+   from becomes an anchor itself: it is an exact experience on the chain. A segment where a
+   blend failed (a fall, or outside tolerance) stops blending and returns its nearest anchor.
 3. **Verify** (the last ``VERIFY_SHARE`` of the budget, at least ``VERIFY_MIN`` trials): the
    frozen model is queried at uniform random requests; the verified range is the widest interval
    of requests in which at least ``RELIABILITY`` of them succeeded within tolerance, and the
@@ -27,7 +28,7 @@ from acrocur.skill_model import Anchor, ChainModel
 from acrocur.skills.base import Skill
 from acrocur.trial import TrialOutcome, TrialSpec
 
-BIN = 0.1  # task-parameter bin of the initial chain, in its unit
+BIN = 0.05  # task-parameter bin of the initial chain, in its unit
 PER_BIN = 16  # candidates per bin considered by the chain search
 SPREAD_WEIGHT = 2.0  # cost of an anchor's spread against squared action distance
 ROUND = 64  # trials per repair round
@@ -48,8 +49,15 @@ class Candidate:
 class Generalize(Phase):
     name = "generalize"
 
-    def __init__(self, skill: Skill, *, seed: int, budget: int,
-                 candidates: Sequence[Candidate], query: str = ""):
+    def __init__(
+        self,
+        skill: Skill,
+        *,
+        seed: int,
+        budget: int,
+        candidates: Sequence[Candidate],
+        query: str = "",
+    ):
         super().__init__(seed=seed, budget=budget)
         self.skill = skill
         self.param = skill.task_params[0]
@@ -58,7 +66,6 @@ class Generalize(Phase):
         self.verify_n = min(budget, max(VERIFY_MIN, int(VERIFY_SHARE * budget)))
         self.model = self._initial_chain(query) if candidates else None
         self.verification: list[tuple[float, bool, float | None]] = []
-        self._used_candidates = {a.trial_id for a in self.model.anchors} if self.model else set()
         self._asked_verification = False
 
     @property
@@ -75,7 +82,8 @@ class Generalize(Phase):
         bins: dict[int, list[Candidate]] = {}
         for c in self.candidates:
             bins.setdefault(int(np.floor(c.value / BIN)), []).append(c)
-        run = _longest_run(sorted(bins))
+        # Neighbouring anchors may skip empty bins while the nearest of two is within tolerance.
+        run = _longest_run(sorted(bins), max_step=max(1, int(self.tol / BIN)) + 1)
         layers = [sorted(bins[b], key=lambda c: (c.spread, c.trial_id))[:PER_BIN] for b in run]
         xs = [[space.to_unit(c.action) for c in layer] for layer in layers]
         # cost[i][k]: best chain cost ending in candidate k of layer i
@@ -104,8 +112,9 @@ class Generalize(Phase):
         self._asked_verification = self.verifying
         n = min(ROUND, self.remaining if self.verifying else self.remaining - self.verify_n)
         values = rng.uniform(lo, hi, size=n)
-        return [Draft(self.model.action_for(float(v)), request={self.param: float(v)})
-                for v in values]
+        return [
+            Draft(self.model.action_for(float(v)), request={self.param: float(v)}) for v in values
+        ]
 
     def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
         if self._asked_verification:
@@ -120,12 +129,13 @@ class Generalize(Phase):
             i = self.model.segment(request)
             a, b = self.model.anchors[i], self.model.anchors[i + 1]
             achieved = out.achieved.get(self.param) if out.success else None
-            if achieved is not None and a.s < achieved < b.s and self._room_for(achieved):
+            if achieved is None or abs(achieved - request) > self.tol:
+                failing.add(a.trial_id)
+            elif a.blend and a.s < achieved < b.s and self._room_for(achieved):
                 self.model.insert(Anchor(achieved, spec.action, spec.trial_id))
-            elif achieved is None or abs(achieved - request) > self.tol:
-                failing.add(i)
-        for i in sorted(failing, reverse=True):
-            self._repair(i)
+        for i, anchor in enumerate(self.model.anchors[:-1]):
+            if anchor.trial_id in failing:
+                self.model.stop_blending(i)
 
     def _judge(self, spec: TrialSpec, out: TrialOutcome) -> tuple[float, bool, float | None]:
         request = spec.request[self.param]
@@ -136,23 +146,6 @@ class Generalize(Phase):
     def _room_for(self, value: float) -> bool:
         s = [a.s for a in self.model.anchors]
         return all(abs(value - v) >= MIN_SPACING for v in s)
-
-    def _repair(self, i: int) -> None:
-        """Put the explored success nearest the segment's midpoint (in the cube) inside it."""
-        if i + 1 >= len(self.model.anchors):
-            return
-        a, b = self.model.anchors[i], self.model.anchors[i + 1]
-        space = self.skill.space
-        mid = 0.5 * (space.to_unit(a.action) + space.to_unit(b.action))
-        inside = [c for c in self.candidates
-                  if a.s < c.value < b.s and c.trial_id not in self._used_candidates
-                  and self._room_for(c.value)]
-        if not inside:
-            return
-        best = min(inside, key=lambda c: (float(((space.to_unit(c.action) - mid) ** 2).sum()),
-                                          c.trial_id))
-        self._used_candidates.add(best.trial_id)
-        self.model.insert(Anchor(best.value, best.action, best.trial_id))
 
     def _conclude(self) -> None:
         """Verified range and reliability from the verification trials."""
@@ -167,6 +160,7 @@ class Generalize(Phase):
             m.verified = (results[i][0], results[j][0])
             m.reliability = sum(ok for _, ok, _ in inside) / len(inside)
         m.validation = {
+            "blend_share": m.blend_share,
             "trials": len(results),
             "in_range": 0 if lo_hi is None else lo_hi[1] - lo_hi[0] + 1,
             "successes": sum(ok for _, ok, _ in results),
@@ -174,12 +168,13 @@ class Generalize(Phase):
         }
 
 
-def _longest_run(keys: list[int]) -> list[int]:
+def _longest_run(keys: list[int], *, max_step: int) -> list[int]:
+    """The widest run of sorted bin keys in which neighbours are at most ``max_step`` apart."""
     best: list[int] = []
     run: list[int] = []
     for k in keys:
-        run = run + [k] if run and k == run[-1] + 1 else [k]
-        if len(run) > len(best):
+        run = run + [k] if run and k - run[-1] <= max_step else [k]
+        if run[-1] - run[0] > (best[-1] - best[0] if best else -1):
             best = run
     return best
 

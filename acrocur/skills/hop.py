@@ -8,9 +8,10 @@ last landing. Its speed αv is the mean horizontal COM speed over the steady hop
 
 and ``spread`` is the standard deviation of the per-hop speeds over the same hops, a measure of
 how steady the gait is. A trial succeeds when every hop lands on the foot and the gait has
-settled: each steady hop's speed within ``STEADY_TOL`` of αv. A gait still speeding up or
-slowing down after ``STEADY_FROM`` hops has no steady speed to learn, and most such gaits fall a
-few hops later (failure reason ``unsteady``).
+settled: the mean speeds over the first and the second half of the steady hops differ by at
+most ``STEADY_DRIFT`` (a gait alternating long and short hops is steady; one still speeding up
+is not). A gait still drifting after ``STEADY_FROM`` hops has no steady speed to learn, and most
+such gaits fall a few hops later (failure reason ``unsteady``).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from acrocur.trial import TrialOutcome, TrialSpec
 
 HOPS = 16  # actions emitted in a hop trial
 STEADY_FROM = 8  # first landing of the steady part; the ones before are the start from rest
-STEADY_TOL = 0.25  # m/s: every steady hop's speed within this of αv, or the gait has not settled
+STEADY_DRIFT = 0.15  # m/s: the two halves of the steady hops may differ this much in speed
 GRAVITY = 9.81  # m/s²
 UNSTEADY = "unsteady"
 
@@ -56,18 +57,19 @@ class Hop(Skill):
         lo, hi = self.morph.hip.range
         return ActionSpace(
             n_pieces=3,
-            duration=(0.08 * self.tau, 1.6 * self.tau),
+            duration=(0.02 * self.tau, 1.6 * self.tau),
             theta=(max(lo, -1.5), min(hi, 1.5)),
-            kp=(self._kp(5.0), self._kp(70.0)),
+            kp=(self._kp(5.0), self._kp(100.0)),
         )
 
     def seed_action(self) -> Action:
-        """Lean the body forward, snap it back (the push-off), then hold it slightly forward."""
+        """A quick forward lean, a short stiff swing back (the push-off), then the body held
+        well forward, softly, until the landing: a steady hop at about 1 m/s on C1."""
         return Action(
             (
-                Piece(round(0.6 * self.tau, 4), 0.8, round(self._kp(18.0), 2)),
-                Piece(round(0.5 * self.tau, 4), -0.3, round(self._kp(36.0), 2)),
-                Piece(0.0, 0.2, round(self._kp(18.0), 2)),
+                Piece(round(0.27 * self.tau, 4), 0.25, round(self._kp(35.0), 2)),
+                Piece(round(0.185 * self.tau, 4), -0.6, round(self._kp(25.0), 2)),
+                Piece(0.0, 1.0, round(self._kp(13.0), 2)),
             )
         )
 
@@ -78,7 +80,7 @@ class Hop(Skill):
         failure = None
         if ep.completed:
             achieved = steady_speed(ep.landings)
-            if achieved["deviation"] > STEADY_TOL:
+            if achieved["drift"] > STEADY_DRIFT:
                 failure = UNSTEADY
         else:
             failure = f"{ep.reason} at action {len(ep.landings) + 1}"
@@ -96,8 +98,8 @@ class Hop(Skill):
         # More landings before the fall is closer to a hop that never falls; among gaits that
         # stand, the steadier is closer to a success.
         score = -float(len(outcome.landings))
-        if "deviation" in outcome.achieved:
-            score += min(outcome.achieved["deviation"], 1.0)
+        if "drift" in outcome.achieved:
+            score += min(outcome.achieved["drift"], 1.0)
         return score - (10.0 if outcome.success else 0.0)
 
     def quality(self, outcome: TrialOutcome) -> float:
@@ -111,10 +113,13 @@ def steady_speed(landings) -> dict[str, float]:
     t = np.array([s.time for s in steady])
     per_hop = np.diff(x) / np.diff(t)
     speed = float((x[-1] - x[0]) / (t[-1] - t[0]))
+    mid = len(steady) // 2
+    first = (x[mid] - x[0]) / (t[mid] - t[0])
+    second = (x[-1] - x[mid]) / (t[-1] - t[mid])
     return {
         "speed": speed,
         "spread": float(np.std(per_hop)),
-        "deviation": float(np.max(np.abs(per_hop - speed))),
+        "drift": float(abs(second - first)),
         "hop_length": float(np.mean(np.diff(x))),
         "hop_time": float(np.mean(np.diff(t))),
     }

@@ -1,0 +1,28 @@
+"""Shared fixtures: the real bodies, the real MuJoCo, and one small learned run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from acrocur import learning, morphology
+
+SMALL_RUN = dict(morphology="C1", trials=240, skills=["hop"], seed=3, timestep=None)
+
+
+@pytest.fixture(scope="session")
+def c1() -> morphology.Morphology:
+    return morphology.resolve("C1")
+
+
+def learn_small(run_dir: Path, *, workers: int = 2, **overrides) -> Path:
+    config, entries = learning.plan_run(run_dir, **{**SMALL_RUN, **overrides})
+    learning.learn(run_dir, config, entries, workers=workers)
+    return run_dir
+
+
+@pytest.fixture(scope="session")
+def learned_run(tmp_path_factory) -> Path:
+    """A 240-trial hop run on C1: small, but every phase runs and a model is written."""
+    return learn_small(tmp_path_factory.mktemp("runs") / "c1")

@@ -1,0 +1,50 @@
+"""The curriculum driven by hand: achieve, explore, generalize as separate commands."""
+
+import io
+import json
+
+from click.testing import CliRunner
+
+from acrocur.cli import cli
+from acrocur.progress import Progress
+
+
+def test_the_three_phases_by_hand_build_a_model(tmp_path):
+    runner = CliRunner()
+    run = str(tmp_path / "byhand")
+    assert runner.invoke(cli, ["learn", run, "--trials", "30", "--seed", "5"]).exit_code == 0
+    steps = [("achieve", "20"), ("explore", "64"), ("generalize", "40")]
+    outputs = []
+    for phase, n in steps:
+        result = runner.invoke(cli, [phase, run, "--skill", "hop", "--trials", n])
+        assert result.exit_code == 0, result.output
+        assert result.stdout.startswith(f"hop {phase}:")
+        outputs.append(result.stdout)
+    report = json.loads(runner.invoke(cli, ["report", run, "--json"]).stdout)
+    achieved = int(outputs[0].split(":")[1].split()[0])
+    assert report["trials"] == 30 + achieved + 64 + 40
+    assert (tmp_path / "byhand" / "models" / "hop.json").exists()
+
+
+def test_a_broken_run_toml_is_named(tmp_path):
+    runner = CliRunner()
+    run = tmp_path / "broken"
+    run.mkdir()
+    (run / "run.toml").write_text("seed = 1\n")
+    result = runner.invoke(cli, ["explore", str(run), "--skill", "hop"])
+    assert result.exit_code == 1
+    assert "run.toml" in result.stderr and "run_id" in result.stderr
+    assert sorted(p.name for p in run.iterdir()) == ["run.toml"]
+
+
+def test_progress_shows_on_a_terminal_and_stays_quiet_in_a_pipe():
+    shown, quiet = io.StringIO(), io.StringIO()
+    on = Progress(100, stream=shown, enabled=True)
+    off = Progress(100, stream=quiet)  # a StringIO is not a terminal
+    for p in (on, off):
+        p("hop", "explore", 50, 20)
+        p("hop", "explore", 100, 40)
+        p.close()
+    text = shown.getvalue()
+    assert "100/100 trials" in text and "40 ok" in text and "trials/s" in text and "left" in text
+    assert quiet.getvalue() == ""

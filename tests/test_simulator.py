@@ -1,0 +1,63 @@
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from acrocur import model
+from acrocur.action import Action, Piece
+from acrocur.simulator import DONE, FALL_BODY, NO_LANDING, Simulator
+from acrocur.skills import make_skill
+
+
+@pytest.fixture(scope="module")
+def sim(c1):
+    return Simulator(c1, timestep=model.DEFAULT_TIMESTEP)
+
+
+def _run(sim, action, n=3, **kw):
+    sim.reset(*sim.rest_state())
+    return sim.run(lambda landing, k: action if k < n else None, **kw)
+
+
+def test_standing_still_never_lands_and_ends_by_the_time_limit(sim):
+    ep = _run(sim, Action((Piece(0.0, 0.0, 300.0),)))
+    assert ep.reason == NO_LANDING and not ep.landings
+    assert ep.time == pytest.approx(3.0, abs=0.01)
+
+
+def test_throwing_the_body_down_is_a_fall(sim):
+    assert _run(sim, Action((Piece(0.0, -2.5, 3000.0),))).reason == FALL_BODY
+
+
+def test_the_seed_hop_lands_again_and_again_and_repeats_bit_for_bit(sim, c1):
+    seed = make_skill("hop", c1).seed_action()
+    first = _run(sim, seed, n=5, track_height=True)
+    second = _run(sim, seed, n=5, track_height=True)
+    assert first.reason == DONE and len(first.landings) == 5
+    for a, b in zip(first.landings, second.landings, strict=True):
+        assert a.step == b.step
+        np.testing.assert_array_equal(a.state.qpos, b.state.qpos)
+        np.testing.assert_array_equal(a.state.qvel, b.state.qvel)
+    assert all(0.5 < L.peak_height < 3.0 for L in first.landings)
+    assert all(L.state.time - L.takeoff_time >= 0.03 for L in first.landings)
+
+
+def test_the_actuator_pd_follows_a_pd_computed_in_python(c1):
+    """The PD runs as actuators; a loop applying τ = clip(kp(θd−θ) − kd·θ̇) itself agrees."""
+    m = model.compile_model(c1)
+    fast, ref = mujoco.MjData(m), mujoco.MjData(m)
+    hip = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, model.HIP)]
+    kp, theta = 500.0, 0.9
+    kd = 2 * math.sqrt(kp * model.hip_inertia(c1))
+    ids = [
+        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
+        for n in (model.ACT_STIFFNESS, model.ACT_TARGET, model.ACT_DAMPING)
+    ]
+    fast.ctrl[ids] = [kp, kp * theta, kd]
+    for _ in range(2000):
+        mujoco.mj_step(m, fast)
+        tau = kp * (theta - ref.qpos[hip]) - kd * ref.qvel[hip]
+        ref.qfrc_applied[hip] = max(-c1.hip.torque_limit, min(c1.hip.torque_limit, tau))
+        mujoco.mj_step(m, ref)
+    np.testing.assert_allclose(fast.qpos, ref.qpos, atol=1e-9)
