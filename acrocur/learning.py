@@ -106,7 +106,9 @@ def learn(
 ) -> LearnResult:
     """Start or resume the curriculum in ``run_dir`` (already checked by :func:`plan_run`)."""
     run_dir = Path(run_dir)
-    run_folder.write(run_dir, config)
+    existing = run_dir / run_folder.RUN_TOML
+    created = run_folder.read(run_dir).get("created") if existing.exists() else None
+    run_folder.write(run_dir, config, created=created)
     log = _log(run_dir, config)
     runner = make_runner(config.morphology, config.timestep, workers)
     progress = progress or Progress(config.trials, enabled=False)
@@ -141,6 +143,9 @@ def query(
     run_dir: Path, skill: str, request: dict[str, float], *, simulate: bool = False
 ) -> dict[str, Any]:
     """The action a skill model returns for a request; with ``simulate``, its outcome too."""
+    from acrocur.skills import skill_class
+
+    skill_class(skill)  # an unknown skill is named as such, before any file is read
     doc, morph = open_run(run_dir)
     model = skill_model.load(run_dir, skill)
     if model.param not in request:

@@ -29,6 +29,10 @@ LEG, BODY, FOOT = "leg", "body", "foot"
 ROOT_X, ROOT_Z, ROOT_ROT, HIP, ANKLE = "root_x", "root_z", "root_rot", "hip", "ankle"
 ACT_STIFFNESS, ACT_TARGET, ACT_DAMPING = "hip_stiffness", "hip_target", "hip_damping"
 SENSOR_FOOT, SENSOR_LEG, SENSOR_BODY = "foot_contact", "leg_contact", "body_contact"
+SENSOR_FOOT_POS = "foot_pos"  # the foot's centre
+HEIGHT_SENSORS = "height_"  # prefix of the framepos sensors on the extremity sites
+# Steps of sensor history MuJoCo keeps: the chunked stepper reads a chunk's events from it.
+HISTORY = 64
 # Sites on the figure's extremities; the highest point is the highest site plus its radius.
 SITE_BODY_TOP, SITE_HIP, SITE_ANKLE, SITE_HEEL, SITE_TOE = "body_top", "hip", "ankle", "heel", "toe"
 
@@ -171,7 +175,9 @@ def _add_pd_actuators(spec: mujoco.MjSpec) -> None:
 
 
 def _add_contact_sensors(spec: mujoco.MjSpec) -> None:
-    """Flags 'this geom touches anything of the world' (ground or terrain)."""
+    """Flags 'this geom touches anything of the world' (ground or terrain), the foot's position
+    and the extremities' positions, each with ``HISTORY`` steps of history. Sensors read the
+    state a step starts from, so they never change the dynamics."""
     for sensor_name, geom in ((SENSOR_FOOT, FOOT), (SENSOR_LEG, LEG), (SENSOR_BODY, BODY)):
         s = spec.add_sensor(name=sensor_name, type=mujoco.mjtSensor.mjSENS_CONTACT)
         s.objtype = mujoco.mjtObj.mjOBJ_GEOM
@@ -179,3 +185,14 @@ def _add_contact_sensors(spec: mujoco.MjSpec) -> None:
         s.reftype = mujoco.mjtObj.mjOBJ_BODY
         s.refname = "world"
         s.intprm[:3] = [1, 0, 1]  # data="found", reduce none, num=1
+        s.nsample = HISTORY
+    positions = [(SENSOR_FOOT_POS, mujoco.mjtObj.mjOBJ_GEOM, FOOT)]
+    positions += [
+        (HEIGHT_SENSORS + site, mujoco.mjtObj.mjOBJ_SITE, site)
+        for site in (SITE_BODY_TOP, SITE_HIP, SITE_ANKLE, SITE_HEEL, SITE_TOE)
+    ]
+    for sensor_name, objtype, objname in positions:
+        s = spec.add_sensor(name=sensor_name, type=mujoco.mjtSensor.mjSENS_FRAMEPOS)
+        s.objtype = objtype
+        s.objname = objname
+        s.nsample = HISTORY

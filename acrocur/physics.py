@@ -51,6 +51,17 @@ class Physics:
         self.sensor_foot = int(sensor(names.SENSOR_FOOT))
         self.sensor_leg = int(sensor(names.SENSOR_LEG))
         self.sensor_body = int(sensor(names.SENSOR_BODY))
+        self.sensor_foot_x = int(sensor(names.SENSOR_FOOT_POS))  # x is the first of 3
+        sensor_id = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n)  # noqa: E731
+        self._hist = {
+            key: (int(m.sensor_historyadr[sensor_id(n)]), int(m.sensor_dim[sensor_id(n)]))
+            for key, n in (
+                ("foot", names.SENSOR_FOOT),
+                ("leg", names.SENSOR_LEG),
+                ("body", names.SENSOR_BODY),
+                ("foot_pos", names.SENSOR_FOOT_POS),
+            )
+        }
         self._leg_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, names.LEG)
         self._foot_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, names.FOOT)
         site_names = (
@@ -64,6 +75,11 @@ class Physics:
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in site_names]
         )
         self._site_radius = m.site_size[self._sites, 0].copy()
+        height_ids = [sensor_id(names.HEIGHT_SENSORS + n) for n in site_names]
+        # sensordata index of each site's z, and its history address
+        self._height_z = np.array([m.sensor_adr[i] + 2 for i in height_ids])
+        self._height_hist = [int(m.sensor_historyadr[i]) for i in height_ids]
+        self.history_size = names.HISTORY
 
     # --- control -------------------------------------------------------------------------
     def set_pd(self, kp: float, theta: float, kd: float) -> None:
@@ -92,9 +108,36 @@ class Physics:
         """N·m: the (clipped) actuator torque at the hip in the last step."""
         return float(self.data.qfrc_actuator[self._v_hip])
 
+    def foot_x(self) -> float:
+        """m: the foot centre's x at the start of the last step."""
+        return float(self.data.sensordata[self.sensor_foot_x])
+
     def highest_point(self) -> float:
-        """m above z = 0 of the figure's highest surface point (site positions of the last step)."""
-        return float(np.max(self.data.site_xpos[self._sites, 2] + self._site_radius))
+        """m above z = 0 of the figure's highest surface point at the start of the last step."""
+        return float(np.max(self.data.sensordata[self._height_z] + self._site_radius))
+
+    # --- sensor history: the last k steps, oldest first ----------------------------------
+    def _recent(self, adr: int, dim: int, k: int) -> np.ndarray:
+        """``(k, dim)`` values of one sensor over the last k steps (k ≤ history size)."""
+        n = self.history_size
+        h = self.data.history
+        cursor = int(h[adr + 1])  # index of the newest sample
+        rows = (np.arange(cursor - k + 1, cursor + 1)) % n
+        values = h[adr + 2 + n : adr + 2 + n + n * dim].reshape(n, dim)
+        return values[rows]
+
+    def recent_contacts(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(foot, leg, body) contact flags ``(k,)`` of the last k steps."""
+        return tuple(self._recent(*self._hist[key], k)[:, 0] > 0 for key in ("foot", "leg", "body"))
+
+    def recent_foot_x(self, k: int) -> np.ndarray:
+        """``(k,)`` foot x over the last k steps."""
+        return self._recent(*self._hist["foot_pos"], k)[:, 0]
+
+    def recent_heights(self, k: int) -> np.ndarray:
+        """``(k,)`` highest point of the figure over the last k steps."""
+        zs = np.stack([self._recent(adr, 3, k)[:, 2] for adr in self._height_hist], axis=1)
+        return np.max(zs + self._site_radius, axis=1)
 
     def state(self) -> FigureState:
         """The current state, with COM and foot computed for the current qpos and qvel."""
@@ -113,7 +156,7 @@ class Physics:
             com_z=float(com[2]),
             com_vx=float(vel[0]),
             com_vz=float(vel[2]),
-            foot_x=float(d.geom_xpos[self._foot_geom, 0]),
+            foot_x=float(d.geom_xpos[self._foot_geom, 0]),  # of the current qpos
             pitch=float(d.qpos[self._q_rot]),
             hip=float(d.qpos[self._q_hip]),
         )

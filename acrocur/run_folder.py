@@ -61,10 +61,11 @@ def versions() -> dict[str, str]:
     }
 
 
-def write(run_dir: Path, config: RunConfig) -> None:
+def write(run_dir: Path, config: RunConfig, *, created: str | None = None) -> None:
+    """Write ``run.toml``; a resumed run keeps the time it was ``created``."""
     doc: dict[str, Any] = {
         "run_id": config.run_id,
-        "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "created": created or dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "seed": config.seed,
         "timestep": config.timestep,
         "trials": config.trials,

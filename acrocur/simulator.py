@@ -1,7 +1,9 @@
 """Event-driven simulation: at every landing a controller emits the next motor action.
 
-The loop here is the plain reference: one ``mj_step`` at a time, events checked after each
-step. An *event* is one of
+Two steppers run the same event logic (:class:`Loop`): the plain reference, one ``mj_step`` at a
+time with events checked after each step, and the chunked one, which lets MuJoCo step in C
+between piece boundaries and reads what happened from the sensors' history; they give the same
+episode, bit for bit (``tests/test_simulator.py``). An *event* is one of
 
 - a **landing**: the foot touches the world after a flight of at least ``min_flight`` seconds
   (shorter gaps are contact flicker of a rocking foot, not a hop);
@@ -32,6 +34,10 @@ SETTLE_TIME = 0.5  # s the figure stands before a trial starts from rest
 MIN_FLIGHT = 0.03  # s without any contact before a foot contact counts as a landing
 MAX_STAGE_TIME = 3.0  # s an action may run without a landing
 MAX_SPEED = 200.0  # m/s or rad/s in any coordinate: beyond it the simulation has diverged
+
+CHUNKED, REFERENCE = "chunked", "reference"
+LAND = "land"  # an event of the loop, not a reason an episode ends
+HEALTH_EVERY = 64  # steps between divergence checks (a chunk never crosses one)
 
 # What ended an episode. "done": the controller asked for no further action.
 DONE, FALL_LEG, FALL_BODY, NO_LANDING, DIVERGED = (
@@ -77,9 +83,12 @@ Controller = Callable[[Landing | None, int], Action | None]
 class Simulator:
     """One body's model and data, reused trial after trial."""
 
-    def __init__(self, morph: Morphology, *, timestep: float):
+    def __init__(self, morph: Morphology, *, timestep: float, stepper: str = CHUNKED):
+        if stepper not in (CHUNKED, REFERENCE):
+            raise ValueError(f"stepper must be {CHUNKED!r} or {REFERENCE!r}, got {stepper!r}")
         self.morph = morph
         self.timestep = timestep
+        self.stepper = stepper
         self.model = compile_model(morph, timestep=timestep)
         self.physics = Physics(self.model)
         self.inertia = hip_inertia(morph)
@@ -118,74 +127,20 @@ class Simulator:
         *,
         allow_body_contact: Callable[[int], bool] = lambda k: False,
         track_height: bool = False,
+        stepper: str | None = None,
     ) -> Episode:
         """Run from the current state until the controller stops or an event ends it.
 
         ``allow_body_contact(k)`` says whether the body may touch the ground while action k
-        (0-based) runs, as in a roll. ``track_height`` records each flight's peak height."""
-        m, d, ph = self.model, self.physics.data, self.physics
-        sd = d.sensordata
-        i_foot, i_leg, i_body = ph.sensor_foot, ph.sensor_leg, ph.sensor_body
-        min_flight = max(1, self.steps_of(MIN_FLIGHT))
-        max_stage = self.steps_of(MAX_STAGE_TIME)
-
-        ep = Episode(start=ph.state())
-        action = controller(None, 0)
-        emitted = 1
-        step = 0
-        air = 0  # consecutive steps without any contact
-        takeoff_step, takeoff_foot_x = 0, ep.start.foot_x
-        peak = -math.inf
-        body_ok = allow_body_contact(0)
-        schedule = self._schedule(action)
-        stage_start = 0
-        while True:
-            offset = step - stage_start
-            while schedule and offset >= schedule[0][0]:
-                _, kp, theta = schedule.pop(0)
-                ph.set_pd(kp, theta, self.kd(kp))
-            mujoco.mj_step(m, d)
-            step += 1
-            foot, leg, body = sd[i_foot] > 0, sd[i_leg] > 0, sd[i_body] > 0
-            if leg or (body and not body_ok):
-                ep.reason = FALL_LEG if leg else FALL_BODY
-                break
-            if track_height and air:
-                peak = max(peak, ph.highest_point())
-            if foot or body:
-                if air >= min_flight and foot:
-                    landing = Landing(
-                        index=len(ep.landings) + 1,
-                        step=step,
-                        state=ph.state(),
-                        takeoff_time=takeoff_step * self.timestep,
-                        takeoff_foot_x=takeoff_foot_x,
-                        peak_height=peak if track_height else None,
-                    )
-                    ep.landings.append(landing)
-                    action = controller(landing, emitted)
-                    if action is None:
-                        break
-                    emitted += 1
-                    body_ok = allow_body_contact(emitted - 1)
-                    schedule = self._schedule(action)
-                    stage_start = step
-                    peak = -math.inf
-                air = 0
-            else:
-                if air == 0:
-                    takeoff_step = step
-                    takeoff_foot_x = float(d.geom_xpos[ph._foot_geom, 0])
-                air += 1
-            if step - stage_start > max_stage:
-                ep.reason = NO_LANDING
-                break
-            if step % 64 == 0 and not self._healthy():
-                ep.reason = DIVERGED
-                break
-        ep.steps = step
-        ep.time = step * self.timestep
-        return ep
+        (0-based) runs, as in a roll. ``track_height`` records each flight's peak height.
+        ``stepper``: "chunked" (the default: MuJoCo steps in C between events) or
+        "reference" (one step at a time); both give the same episode, bit for bit."""
+        loop = Loop(self, controller, allow_body_contact, track_height)
+        if (stepper or self.stepper) == REFERENCE:
+            loop.run_reference()
+        else:
+            loop.run_chunked()
+        return loop.ep
 
     def _schedule(self, action: Action) -> list[tuple[int, float, float]]:
         """(start offset in steps, kp, theta) of each piece; the last holds on."""
@@ -202,3 +157,192 @@ class Simulator:
         if np.max(np.abs(d.qvel)) > MAX_SPEED:
             return False
         return not any(w.number for w in (d.warning[i] for i in range(len(d.warning))))
+
+
+class Loop:
+    """One episode's event state machine, fed step by step (reference) or chunk by chunk.
+
+    The chunked stepper steps MuJoCo ``k`` steps in C, reads the steps' contact flags (and foot
+    position and heights) from the sensor history, and runs the same event logic over them;
+    chunks in which nothing can happen (all stance, or all flight) are accounted for at once.
+    Where a landing or a fall happens inside a chunk, the chunk is stepped again from its saved
+    start up to that step, so the episode is the reference's, step for step."""
+
+    def __init__(self, sim: Simulator, controller: Controller, allow_body_contact, track_height):
+        self.sim, self.controller = sim, controller
+        self.allow_body_contact, self.track_height = allow_body_contact, track_height
+        self.m, self.d, self.ph = sim.model, sim.physics.data, sim.physics
+        self.min_flight = max(1, sim.steps_of(MIN_FLIGHT))
+        self.max_stage = sim.steps_of(MAX_STAGE_TIME)
+        self.ep = Episode(start=self.ph.state())
+        self.step = 0
+        self.air = 0  # consecutive steps without any contact
+        self.takeoff_step, self.takeoff_foot_x = 0, self.ep.start.foot_x
+        self.peak = -math.inf
+        self.emitted = 0
+        self.finished = False
+        self._begin(controller(None, 0), 0)
+
+    # --- shared ----------------------------------------------------------------------------
+    def _begin(self, action: Action | None, step: int) -> None:
+        """Start the next action at ``step`` (or finish, if there is none)."""
+        if action is None:
+            self._finish(DONE)
+            return
+        self.emitted += 1
+        self.body_ok = self.allow_body_contact(self.emitted - 1)
+        self.schedule = self.sim._schedule(action)
+        self.stage_start = step
+        self.peak = -math.inf
+
+    def _finish(self, reason: str) -> None:
+        self.ep.reason = reason
+        self.ep.steps = self.step
+        self.ep.time = self.step * self.sim.timestep
+        self.finished = True
+
+    def _apply_pieces(self) -> None:
+        offset = self.step - self.stage_start
+        while self.schedule and offset >= self.schedule[0][0]:
+            _, kp, theta = self.schedule.pop(0)
+            self.ph.set_pd(kp, theta, self.sim.kd(kp))
+
+    def _observe(self, foot: bool, leg: bool, body: bool, foot_x, height) -> str | None:
+        """The event logic of one step just taken (``self.step`` counts it), up to an event.
+
+        Returns LAND when the foot has just struck after a flight (the caller lands, with the
+        state after this step), a reason when the episode ends here, or None. ``foot_x`` and
+        ``height`` are callables giving this step's values, read only when needed."""
+        if leg or (body and not self.body_ok):
+            return FALL_LEG if leg else FALL_BODY
+        if self.track_height and self.air:
+            self.peak = max(self.peak, height())
+        if foot or body:
+            if self.air >= self.min_flight and foot:
+                return LAND
+            self.air = 0
+        else:
+            if self.air == 0:
+                self.takeoff_step = self.step
+                self.takeoff_foot_x = foot_x()
+            self.air += 1
+        return self._limit()
+
+    def _handle(self, event: str | None) -> None:
+        """Act on what :meth:`_observe` saw, the state being that after the event's step."""
+        if event is None:
+            return
+        if event != LAND:
+            self._finish(event)
+            return
+        self._land()
+        if self.finished:
+            return
+        self.air = 0
+        reason = self._limit()
+        if reason is not None:
+            self._finish(reason)
+
+    def _land(self) -> None:
+        landing = Landing(
+            index=len(self.ep.landings) + 1,
+            step=self.step,
+            state=self.ph.state(),
+            takeoff_time=self.takeoff_step * self.sim.timestep,
+            takeoff_foot_x=self.takeoff_foot_x,
+            peak_height=self.peak if self.track_height else None,
+        )
+        self.ep.landings.append(landing)
+        self._begin(self.controller(landing, self.emitted), self.step)
+
+    def _limit(self) -> str | None:
+        """NO_LANDING or DIVERGED where this step hits a limit (the state is this step's)."""
+        if self.step - self.stage_start > self.max_stage:
+            return NO_LANDING
+        if self.step % HEALTH_EVERY == 0 and not self.sim._healthy():
+            return DIVERGED
+        return None
+
+    # --- the reference: one step at a time -------------------------------------------------
+    def run_reference(self) -> None:
+        m, d, ph = self.m, self.d, self.ph
+        sd = d.sensordata
+        i_foot, i_leg, i_body = ph.sensor_foot, ph.sensor_leg, ph.sensor_body
+        while not self.finished:
+            self._apply_pieces()
+            mujoco.mj_step(m, d)
+            self.step += 1
+            event = self._observe(
+                sd[i_foot] > 0, sd[i_leg] > 0, sd[i_body] > 0, ph.foot_x, ph.highest_point
+            )
+            self._handle(event)
+
+    # --- chunked: MuJoCo steps in C between events -----------------------------------------
+    def run_chunked(self) -> None:
+        m, d, ph = self.m, self.d, self.ph
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        saved = np.empty(mujoco.mj_stateSize(m, spec))
+        while not self.finished:
+            self._apply_pieces()
+            k = self._chunk_length()
+            mujoco.mj_getState(m, d, saved, spec)
+            mujoco.mj_step(m, d, nstep=k)
+            foot, leg, body = ph.recent_contacts(k)
+            if self._fast_forward(k, foot, leg, body):
+                continue
+            # Read the chunk's steps from the history; only an event needs the state of its
+            # step, and gets it by stepping again from the chunk's start.
+            start, foot_x, heights = self.step, None, None
+            for j in range(k):
+                self.step = start + j + 1
+                if foot_x is None and not (foot[j] or body[j]):
+                    foot_x = ph.recent_foot_x(k)
+                if heights is None and self.track_height and self.air:
+                    heights = ph.recent_heights(k)
+                event = self._observe(
+                    bool(foot[j]),
+                    bool(leg[j]),
+                    bool(body[j]),
+                    lambda j=j, xs=foot_x: float(xs[j]),
+                    lambda j=j, zs=heights: float(zs[j]),
+                )
+                if event is not None:
+                    if j + 1 < k:
+                        mujoco.mj_setState(m, d, saved, spec)
+                        mujoco.mj_step(m, d, nstep=j + 1)
+                    self._handle(event)
+                    break
+
+    def _chunk_length(self) -> int:
+        """Steps until the next piece boundary, time limit or health check, at most the
+        history the sensors keep."""
+        k = self.ph.history_size
+        offset = self.step - self.stage_start
+        if self.schedule:
+            k = min(k, self.schedule[0][0] - offset)
+        k = min(k, self.stage_start + self.max_stage + 1 - self.step)
+        k = min(k, HEALTH_EVERY - self.step % HEALTH_EVERY)
+        return max(1, k)
+
+    def _fast_forward(self, k: int, foot, leg, body) -> bool:
+        """Account for a chunk in which no event can happen; False if one might."""
+        if leg.any() or (not self.body_ok and body.any()):
+            return False
+        contact = foot | body
+        if contact.all() and self.air == 0:
+            pass  # all stance: nothing changes
+        elif not contact.any():
+            if self.track_height:
+                heights = self.ph.recent_heights(k)
+                airborne = heights if self.air else heights[1:]
+                if airborne.size:
+                    self.peak = max(self.peak, float(airborne.max()))
+            if self.air == 0:
+                self.takeoff_step = self.step + 1
+                self.takeoff_foot_x = float(self.ph.recent_foot_x(k)[0])
+            self.air += k
+        else:
+            return False
+        self.step += k
+        self._handle(self._limit())
+        return True

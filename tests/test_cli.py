@@ -200,7 +200,11 @@ def test_query_without_a_model_names_the_skill(runner, tmp_path, learned_run):
 
 
 def test_query_of_an_unknown_skill_or_folder(runner, tmp_path, learned_run):
-    _fails(runner, ["query", str(learned_run), "cartwheel", "--speed", "1"], "cartwheel")
+    _fails(
+        runner,
+        ["query", str(learned_run), "cartwheel", "--speed", "1"],
+        "unknown skill 'cartwheel'; known skills: hop",
+    )
     _fails(
         runner, ["query", str(tmp_path / "nowhere"), "hop", "--speed", "1"], "is not a run folder"
     )

@@ -61,3 +61,30 @@ def test_the_actuator_pd_follows_a_pd_computed_in_python(c1):
         ref.qfrc_applied[hip] = max(-c1.hip.torque_limit, min(c1.hip.torque_limit, tau))
         mujoco.mj_step(m, ref)
     np.testing.assert_allclose(fast.qpos, ref.qpos, atol=1e-9)
+
+
+@pytest.mark.parametrize("track_height", [False, True])
+def test_the_chunked_stepper_gives_the_reference_episode_bit_for_bit(sim, c1, track_height):
+    """MuJoCo stepping in C between events against the plain one-step loop, on 40 random
+    hop actions around the seed (falls, stumbles and clean hops among them)."""
+    hop = make_skill("hop", c1)
+    x0 = hop.space.to_unit(hop.seed_action())
+    rng = np.random.default_rng(42)
+    reasons = set()
+    for _ in range(40):
+        action = hop.space.from_unit(np.clip(x0 + rng.normal(0, 0.08, x0.shape), 0, 1))
+        ref = _run(sim, action, n=12, track_height=track_height, stepper="reference")
+        fast = _run(sim, action, n=12, track_height=track_height, stepper="chunked")
+        assert (fast.reason, fast.steps) == (ref.reason, ref.steps)
+        assert fast.landings == ref.landings  # states, take-offs and peaks, exactly
+        reasons.add(ref.reason)
+    assert {DONE, FALL_BODY} <= reasons  # both kinds of ending were exercised
+
+
+def test_a_timeout_and_a_fall_end_at_the_same_step_in_both_steppers(sim):
+    for action in (Action((Piece(0.0, 0.0, 300.0),)), Action((Piece(0.0, -2.5, 3000.0),))):
+        ref = _run(sim, action, stepper="reference")
+        ref_qpos = sim.physics.data.qpos.copy()
+        fast = _run(sim, action, stepper="chunked")
+        assert (fast.reason, fast.steps, fast.landings) == (ref.reason, ref.steps, ref.landings)
+        np.testing.assert_array_equal(sim.physics.data.qpos, ref_qpos)

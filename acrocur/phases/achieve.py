@@ -28,7 +28,7 @@ POPSIZE = 16
 class Achieve(Phase):
     name = "achieve"
 
-    def __init__(self, skill: Skill, *, seed: int, budget: int, start=None):
+    def __init__(self, skill: Skill, *, seed: tuple[int, ...], budget: int, start=None):
         super().__init__(seed=seed, budget=budget)
         self.skill = skill
         self.start = start if start is not None else skill.seed_action()
@@ -44,7 +44,7 @@ class Achieve(Phase):
         if self.used == 0:
             return [Draft(self.start)]
         if self._es is None:
-            rng = np.random.default_rng([self.seed, 0])
+            rng = np.random.default_rng([*self.seed, 0])
             self._es = cma.CMAEvolutionStrategy(
                 self.skill.space.to_unit(self.start),
                 SIGMA0,

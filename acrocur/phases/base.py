@@ -29,7 +29,7 @@ class Draft:
 class Phase(ABC):
     name: str
 
-    def __init__(self, *, seed: int, budget: int):
+    def __init__(self, *, seed: tuple[int, ...], budget: int):
         self.seed = seed
         self.budget = budget  # trials this phase may use at most
         self.used = 0
@@ -44,7 +44,7 @@ class Phase(ABC):
 
     def rng(self, batch: int) -> np.random.Generator:
         """A generator fixed by the phase's seed and the batch number."""
-        return np.random.default_rng([self.seed, batch])
+        return np.random.default_rng([*self.seed, batch])
 
     @abstractmethod
     def ask(self, batch: int) -> list[Draft]: ...

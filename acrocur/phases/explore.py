@@ -9,8 +9,9 @@ success of the phase is offered to it. Each batch is made of
   over successes (failures ranked by how long they stood). An emitter that has not moved the
   frontier for ``PATIENCE`` generations restarts from the frontier's elite, so the search climbs
   outward step by step, a curriculum of targets;
-- **mutations** of elites drawn uniformly from the archive, Gaussian in the unit cube with a
-  step drawn from ``SIGMAS``, which fill the range in between with more, and steadier, successes.
+- **mutations** of elites, half drawn from near the edges of the reached range and half from
+  anywhere in it, Gaussian in the unit cube with a step drawn from ``SIGMAS``: they widen the
+  range and fill it in with more, and steadier, successes.
 """
 
 from __future__ import annotations
@@ -35,8 +36,10 @@ EMITTER_POPSIZE = 12
 EMITTER_SIGMA = 0.05  # unit-cube step of a (re)started emitter
 PATIENCE = 5  # generations without frontier progress before an emitter restarts
 QUALITY_WEIGHT = 2.0  # what a unit of quality is worth against a unit of progress
-EMITTERS_PER_DIRECTION = 2
+EMITTERS_PER_DIRECTION = 1  # CMA-ES emitters per dimension and direction
 SIGMAS = (0.02, 0.05)  # mutation steps, unit-cube coordinates
+EDGE_SHARE = 0.5  # share of mutation parents drawn from near the edges of the reached range
+EDGE_CELLS = 3  # cells from each edge, along each dimension, that count as near it
 
 
 @dataclass(frozen=True)
@@ -142,14 +145,25 @@ class Explore(Phase):
             self._plan.append((emitter, len(asked)))
             xs.extend(asked)
         cells = sorted(self.archive)
+        edges = self._edge_cells(cells)
         mutations = n - len(xs)
         for _ in range(mutations):
-            parent = self.archive[cells[rng.integers(len(cells))]]
+            pool = edges if rng.random() < EDGE_SHARE else cells
+            parent = self.archive[pool[rng.integers(len(pool))]]
             sigma = SIGMAS[rng.integers(len(SIGMAS))]
             xs.append(parent.x + rng.normal(0.0, sigma, parent.x.shape))
         if mutations:
             self._plan.append((None, mutations))
         return [Draft(self.skill.space.from_unit(np.clip(x, 0.0, 1.0))) for x in xs]
+
+    def _edge_cells(self, cells: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
+        """Cells among the ``EDGE_CELLS`` outermost filled ones along some dimension."""
+        edges = set()
+        for d in range(len(cells[0])):
+            ranked = sorted({c[d] for c in cells})
+            near = set(ranked[:EDGE_CELLS]) | set(ranked[-EDGE_CELLS:])
+            edges.update(c for c in cells if c[d] in near)
+        return sorted(edges)
 
     def _open_emitters(self) -> list[FrontierEmitter]:
         """Emitters whose direction still has grid left to reach."""

@@ -11,8 +11,9 @@
    blend failed (a fall, or outside tolerance) stops blending and returns its nearest anchor.
 3. **Verify** (the last ``VERIFY_SHARE`` of the budget, at least ``VERIFY_MIN`` trials): the
    frozen model is queried at uniform random requests; the verified range is the widest interval
-   of requests in which at least ``RELIABILITY`` of them succeeded within tolerance, and the
-   reliability is the success share inside it.
+   of requests in which at least ``RELIABILITY`` of them succeeded within tolerance (reaching to
+   an end anchor when it reaches the chain's end segment), and the reliability is the success
+   share of the requests inside it.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ class Generalize(Phase):
         self,
         skill: Skill,
         *,
-        seed: int,
+        seed: tuple[int, ...],
         budget: int,
         candidates: Sequence[Candidate],
         query: str = "",
@@ -82,8 +83,9 @@ class Generalize(Phase):
         bins: dict[int, list[Candidate]] = {}
         for c in self.candidates:
             bins.setdefault(int(np.floor(c.value / BIN)), []).append(c)
-        # Neighbouring anchors may skip empty bins while the nearest of two is within tolerance.
-        run = _longest_run(sorted(bins), max_step=max(1, int(self.tol / BIN)) + 1)
+        # Neighbouring anchors may skip empty bins while the nearer of two is within tolerance:
+        # anchors m bins apart differ by at most (m + 1)·BIN.
+        run = _longest_run(sorted(bins), max_step=max(1, int(2 * self.tol / BIN) - 1))
         layers = [sorted(bins[b], key=lambda c: (c.spread, c.trial_id))[:PER_BIN] for b in run]
         xs = [[space.to_unit(c.action) for c in layer] for layer in layers]
         # cost[i][k]: best chain cost ending in candidate k of layer i
@@ -157,7 +159,7 @@ class Generalize(Phase):
         else:
             i, j = lo_hi
             inside = results[i : j + 1]
-            m.verified = (results[i][0], results[j][0])
+            m.verified = self._to_end_anchors(results[i][0], results[j][0])
             m.reliability = sum(ok for _, ok, _ in inside) / len(inside)
         m.validation = {
             "blend_share": m.blend_share,
@@ -166,6 +168,16 @@ class Generalize(Phase):
             "successes": sum(ok for _, ok, _ in results),
             "requests": [[r, ok] for r, ok, _ in results],
         }
+
+    def _to_end_anchors(self, lo: float, hi: float) -> tuple[float, float]:
+        """Extend a verified interval that reaches the chain's end segment to the end anchor:
+        a request at an anchor gets that anchor's own action, a stored success from rest."""
+        s = [a.s for a in self.model.anchors]
+        if lo <= s[1]:
+            lo = s[0]
+        if hi >= s[-2]:
+            hi = s[-1]
+        return (lo, hi)
 
 
 def _longest_run(keys: list[int], *, max_step: int) -> list[int]:

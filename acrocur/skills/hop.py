@@ -27,8 +27,8 @@ from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, landing_records
 from acrocur.trial import TrialOutcome, TrialSpec
 
-HOPS = 16  # actions emitted in a hop trial
-STEADY_FROM = 8  # first landing of the steady part; the ones before are the start from rest
+HOPS = 24  # actions emitted in a hop trial
+STEADY_FROM = 12  # first landing of the steady part; the ones before are the start from rest
 STEADY_DRIFT = 0.15  # m/s: the two halves of the steady hops may differ this much in speed
 GRAVITY = 9.81  # m/s²
 UNSTEADY = "unsteady"
