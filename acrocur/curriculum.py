@@ -26,7 +26,6 @@ from acrocur.skills.base import Skill
 from acrocur.trial import TrialOutcome, TrialSpec
 
 DEFAULT_PLAN = Path(__file__).with_name("curriculum.toml")
-ACHIEVE_SHARE = 0.1  # most of a skill's budget its achieve phase may use
 GENERALIZE_SHARE = 1 / 3  # of a skill's budget that validates its model (paper: hop and flip)
 
 
@@ -124,9 +123,9 @@ class Curriculum:
     def learn_skill(self, skill: Skill, index: int, budget: int) -> skill_model.ChainModel | None:
         generalize_budget = int(round(budget * GENERALIZE_SHARE))
         search_budget = budget - generalize_budget
-        achieve = Achieve(
-            skill, seed=(self.seed, index, 0), budget=max(1, int(ACHIEVE_SHARE * budget))
-        )
+        # Achieve may use the whole search budget: without a first success there is nothing to
+        # explore. It stops at that success, mostly within a few dozen trials.
+        achieve = Achieve(skill, seed=(self.seed, index, 0), budget=search_budget)
         self.drive(skill, achieve)
         explore = Explore(
             skill,

@@ -70,6 +70,7 @@ class Episode:
     steps: int = 0
     time: float = 0.0  # s simulated
     start: FigureState | None = None
+    end: FigureState | None = None  # the state the episode ended in
 
     @property
     def completed(self) -> bool:
@@ -199,6 +200,7 @@ class Loop:
         self.ep.reason = reason
         self.ep.steps = self.step
         self.ep.time = self.step * self.sim.timestep
+        self.ep.end = self.ph.state()
         self.finished = True
 
     def _apply_pieces(self) -> None:

@@ -2,7 +2,9 @@
 
 The seed is tried first, alone. If it fails, CMA-ES (the ``cma`` package) searches the skill's
 unit cube around it, minimising the skill's achieve score (for hop: fewer landings before the
-fall is worse). The phase ends at the first success, or when its budget is spent.
+fall is worse), restarting wider around the seed when it stalls. The phase ends at the first
+success inside explore's grid (a hop backwards is no start for hops forward), or when its
+budget is spent.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ class Achieve(Phase):
         self.start = start if start is not None else skill.seed_action()
         self.successes: list[tuple[TrialSpec, TrialOutcome]] = []
         self._es = None
+        self._restarts = 0
         self._asked: list[np.ndarray] = []
 
     @property
@@ -43,11 +46,14 @@ class Achieve(Phase):
     def ask(self, batch: int) -> list[Draft]:
         if self.used == 0:
             return [Draft(self.start)]
-        if self._es is None:
-            rng = np.random.default_rng([*self.seed, 0])
+        if self._es is None or self._es.stop():
+            # (re)start; each restart searches wider around the seed (IPOP-like)
+            rng = np.random.default_rng([*self.seed, self._restarts])
+            sigma = SIGMA0 * 2**self._restarts
+            self._restarts += 1
             self._es = cma.CMAEvolutionStrategy(
                 self.skill.space.to_unit(self.start),
-                SIGMA0,
+                min(sigma, 0.3),
                 {
                     "bounds": [0.0, 1.0],
                     "popsize": POPSIZE,
@@ -62,7 +68,8 @@ class Achieve(Phase):
 
     def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
         for spec, out in zip(specs, outcomes, strict=True):
-            if out.success:
+            # a first success explore can start from: one inside its grid
+            if out.success and self.skill.descriptor(out) is not None:
                 self.successes.append((spec, out))
         if self._es is not None and len(outcomes) == len(self._asked):
             self._es.tell(self._asked, [self.skill.achieve_score(o) for o in outcomes])

@@ -11,7 +11,8 @@ how steady the gait is. A trial succeeds when every hop lands on the foot and th
 settled: the mean speeds over the first and the second half of the steady hops differ by at
 most ``STEADY_DRIFT`` (a gait alternating long and short hops is steady; one still speeding up
 is not). A gait still drifting after ``STEADY_FROM`` hops has no steady speed to learn, and most
-such gaits fall a few hops later (failure reason ``unsteady``).
+such gaits fall a few hops later (failure reason ``unsteady``). A failed trial still reports
+a speed: its mean COM speed from the start to where it ended.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ STEADY_FROM = 12  # first landing of the steady part; the ones before are the st
 STEADY_DRIFT = 0.15  # m/s: the two halves of the steady hops may differ this much in speed
 GRAVITY = 9.81  # m/s²
 UNSTEADY = "unsteady"
+BACKWARD_COST = 10.0  # landings an achieve score gives for each m/s of hopping backwards
 
 
 class Hop(Skill):
@@ -76,13 +78,13 @@ class Hop(Skill):
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
         sim.reset(*sim.rest_state())
         ep = sim.run(lambda landing, k: spec.action if k < HOPS else None)
-        achieved: dict[str, float] = {}
         failure = None
         if ep.completed:
             achieved = steady_speed(ep.landings)
             if achieved["drift"] > STEADY_DRIFT:
                 failure = UNSTEADY
         else:
+            achieved = {"speed": mean_speed(ep)}
             failure = f"{ep.reason} at action {len(ep.landings) + 1}"
         return TrialOutcome(
             trial_id=spec.trial_id,
@@ -96,14 +98,23 @@ class Hop(Skill):
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
         # More landings before the fall is closer to a hop that never falls; among gaits that
-        # stand, the steadier is closer to a success.
+        # stand, the steadier is closer to a success. Hopping backwards is no hop to start
+        # from: each m/s backwards costs as much as BACKWARD_COST landings.
         score = -float(len(outcome.landings))
         if "drift" in outcome.achieved:
             score += min(outcome.achieved["drift"], 1.0)
-        return score - (10.0 if outcome.success else 0.0)
+        score += BACKWARD_COST * max(0.0, -outcome.achieved.get("speed", 0.0))
+        in_grid = outcome.success and self.descriptor(outcome) is not None
+        return score - (10.0 if in_grid else 0.0)
 
     def quality(self, outcome: TrialOutcome) -> float:
         return -outcome.achieved["spread"]
+
+
+def mean_speed(ep) -> float:
+    """m/s: the mean horizontal COM speed over a whole episode, the speed a failed trial had."""
+    duration = ep.end.time - ep.start.time
+    return (ep.end.com_x - ep.start.com_x) / duration if duration > 0 else 0.0
 
 
 def steady_speed(landings) -> dict[str, float]:
