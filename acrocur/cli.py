@@ -22,12 +22,21 @@ from acrocur.curriculum import CurriculumError
 from acrocur.morphology import MorphologyError
 from acrocur.progress import Progress
 from acrocur.run_folder import RunError
+from acrocur.runner import RunnerError
 from acrocur.skill_model import ModelError
 from acrocur.skills import UnknownSkill
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 # Library errors a user can fix; each becomes "Error: <message>" and exit code 1.
-USER_ERRORS = (MorphologyError, RunError, CurriculumError, ModelError, UnknownSkill, ActionError)
+USER_ERRORS = (
+    MorphologyError,
+    RunError,
+    CurriculumError,
+    ModelError,
+    UnknownSkill,
+    ActionError,
+    RunnerError,
+)
 
 
 class Group(click.Group):
@@ -94,16 +103,25 @@ def _skills_option(value: str | None) -> list[str] | None:
     "--timestep", type=float, help=f"Physics time step, s. [default: {model_mod.DEFAULT_TIMESTEP}]"
 )
 @click.option(
+    "--backend",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="Where trials run: processes on this machine, or a Ray cluster.",
+)
+@click.option("--address", help="Ray cluster address (HOST:PORT or auto); none: a local Ray.")
+@click.option(
     "--curriculum",
     type=click.Path(dir_okay=False, exists=True, path_type=Path),
     help="A curriculum TOML file (order, dependencies, budget shares).",
 )
-def learn(run, morphology, trials, skills, workers, seed, timestep, curriculum):
+def learn(run, morphology, trials, skills, workers, seed, timestep, backend, address, curriculum):
     """Run the curriculum into RUN: start it, or resume it where it stopped.
 
     \b
     Example:
       acrocur learn runs/c1 --morphology C1 --skills hop --trials 2000 --seed 1
+      acrocur learn runs/big --trials 300000 --backend ray --address HEAD:6379
     """
     config, entries = learning.plan_run(
         run,
@@ -114,7 +132,17 @@ def learn(run, morphology, trials, skills, workers, seed, timestep, curriculum):
         timestep=timestep,
         curriculum=curriculum,
     )
-    result = learning.learn(run, config, entries, workers=workers, progress=Progress(config.trials))
+    if address and backend != "ray":
+        raise click.UsageError("--address goes with --backend ray")
+    result = learning.learn(
+        run,
+        config,
+        entries,
+        workers=workers,
+        backend=backend,
+        address=address,
+        progress=Progress(config.trials),
+    )
     click.echo(
         f"{result.trials} trials in {result.wall_s:.1f} s "
         f"({result.trials_per_s:.1f} trials/s) into {run}"
@@ -331,3 +359,44 @@ def morphology_export(name, timestep):
       acrocur morphology export C1 > c1.xml
     """
     sys.stdout.write(model_mod.to_xml(morphology_mod.resolve(name), timestep=timestep))
+
+
+@cli.command(context_settings=CONTEXT)
+@click.option("--workers", "-w", type=click.IntRange(min=1), help="Workers. [default: all cores]")
+@click.option(
+    "--trials",
+    "-n",
+    type=click.IntRange(min=4),
+    default=96,
+    show_default=True,
+    help="Trials per skill.",
+)
+@click.option("--morphology", "-m", default="C1", show_default=True, help="Body name or file.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
+def bench(workers, trials, morphology, as_json):
+    """Throughput on this machine: steps/s inside real trials against raw MuJoCo stepping of
+    the very same physics, serially and with all workers.
+
+    \b
+    Example:
+      acrocur bench --json
+    """
+    from acrocur import bench as bench_mod
+
+    doc = bench_mod.run(
+        morphology_mod.resolve(morphology),
+        model_mod.DEFAULT_TIMESTEP,
+        workers=workers,
+        trials=trials,
+    )
+    if as_json:
+        _emit_json(doc)
+        return
+    click.echo(f"{doc['morphology']}, {doc['workers']} workers, {doc['trials']} trials per skill")
+    for skill, s in doc["skills"].items():
+        click.echo(
+            f"{skill:<10} trials {s['trial_steps_per_s']:>11,.0f} steps/s "
+            f"(serial {s['trial_steps_per_s_serial']:,.0f}, {s['speedup']:.2f}×)  "
+            f"raw {s['raw_steps_per_s']:>11,.0f} steps/s  ratio {s['ratio']:.2f}  "
+            f"{s['trials_per_s']:.1f} trials/s  {s['realtime_factor']:.0f}× real time"
+        )

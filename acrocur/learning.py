@@ -103,6 +103,8 @@ def learn(
     *,
     workers: int | None = None,
     progress: Progress | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> LearnResult:
     """Start or resume the curriculum in ``run_dir`` (already checked by :func:`plan_run`)."""
     run_dir = Path(run_dir)
@@ -110,7 +112,9 @@ def learn(
     created = run_folder.read(run_dir).get("created") if existing.exists() else None
     run_folder.write(run_dir, config, created=created)
     log = _log(run_dir, config)
-    runner = make_runner(config.morphology, config.timestep, workers)
+    runner = make_runner(
+        config.morphology, config.timestep, workers, backend=backend, address=address
+    )
     progress = progress or Progress(config.trials, enabled=False)
     try:
         curriculum = Curriculum(

@@ -32,7 +32,7 @@ SENSOR_FOOT, SENSOR_LEG, SENSOR_BODY = "foot_contact", "leg_contact", "body_cont
 SENSOR_FOOT_POS = "foot_pos"  # the foot's centre
 HEIGHT_SENSORS = "height_"  # prefix of the framepos sensors on the extremity sites
 # Steps of sensor history MuJoCo keeps: the chunked stepper reads a chunk's events from it.
-HISTORY = 64
+HISTORY = 128
 # Sites on the figure's extremities; the highest point is the highest site plus its radius.
 SITE_BODY_TOP, SITE_HIP, SITE_ANKLE, SITE_HEEL, SITE_TOE = "body_top", "hip", "ankle", "heel", "toe"
 

@@ -77,6 +77,11 @@ class Physics:
         self._site_radius = m.site_size[self._sites, 0].copy()
         height_ids = [sensor_id(names.HEIGHT_SENSORS + n) for n in site_names]
         # sensordata index of each site's z, and its history address
+        # The three contact sensors' histories lie side by side, one block of (2 + 2n) each.
+        n = names.HISTORY
+        adrs = [self._hist[key][0] for key in ("foot", "leg", "body")]
+        assert adrs[1] - adrs[0] == adrs[2] - adrs[1] == 2 + 2 * n, "contact sensors not adjacent"
+        self._contact_block = adrs[0]
         self._height_z = np.array([m.sensor_adr[i] + 2 for i in height_ids])
         self._height_hist = [int(m.sensor_historyadr[i]) for i in height_ids]
         self.history_size = names.HISTORY
@@ -128,11 +133,25 @@ class Physics:
 
     def recent_contacts(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(foot, leg, body) contact flags ``(k,)`` of the last k steps."""
-        return tuple(self._recent(*self._hist[key], k)[:, 0] > 0 for key in ("foot", "leg", "body"))
+        adr = self._contact_block
+        n = self.history_size
+        block = self.data.history[adr : adr + 3 * (2 + 2 * n)].reshape(3, 2 + 2 * n)
+        cursor = int(block[0, 1])
+        rows = np.arange(cursor - k + 1, cursor + 1) % n
+        flags = block[:, 2 + n :][:, rows] > 0
+        return flags[0], flags[1], flags[2]
 
     def recent_foot_x(self, k: int) -> np.ndarray:
         """``(k,)`` foot x over the last k steps."""
         return self._recent(*self._hist["foot_pos"], k)[:, 0]
+
+    def sole_clearance(self) -> tuple[float, float]:
+        """(m, m/s): height of the foot's lowest point above z = 0, and its rate, from the
+        heel and toe sites over the last two steps."""
+        heel, toe = self._height_hist[3], self._height_hist[4]
+        z = np.minimum(self._recent(heel, 3, 2)[:, 2], self._recent(toe, 3, 2)[:, 2])
+        z = z - self._site_radius[3]
+        return float(z[1]), float(z[1] - z[0]) / self.model.opt.timestep
 
     def recent_heights(self, k: int) -> np.ndarray:
         """``(k,)`` highest point of the figure over the last k steps."""

@@ -62,6 +62,8 @@ class SerialRunner:
         pass
 
 
+TASKS_PER_WORKER = 8  # tasks a batch is cut into, per worker
+
 _worker: TrialEvaluator | None = None
 
 
@@ -85,21 +87,99 @@ class ProcessRunner:
         )
 
     def run(self, specs: Sequence[TrialSpec]) -> list[TrialOutcome]:
-        # Interleaved chunks: neighbouring specs cost alike, so each worker gets a fair share.
-        chunks = [list(specs[i :: self.workers]) for i in range(self.workers)]
-        results = list(self._pool.map(_evaluate_chunk, chunks))
-        out: list[TrialOutcome | None] = [None] * len(specs)
-        for i, chunk in enumerate(results):
-            for j, outcome in enumerate(chunk):
-                out[i + j * self.workers] = outcome
-        return out  # type: ignore[return-value]
+        # Small tasks, handed out as workers free up: trials differ in length tenfold (a fall
+        # ends early), so equal shares would leave a worker idle at every batch's end.
+        size = max(1, len(specs) // (self.workers * TASKS_PER_WORKER))
+        chunks = [list(specs[i : i + size]) for i in range(0, len(specs), size)]
+        return [out for chunk in self._pool.map(_evaluate_chunk, chunks) for out in chunk]
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def make_runner(morph: Morphology, timestep: float, workers: int | None = None) -> Runner:
-    """``workers`` None: all cores of this machine."""
+class RayRunner:
+    """Evaluates on a Ray cluster: an existing one at ``address``, or a local one.
+
+    A batch becomes small tasks (as in :class:`ProcessRunner`); each Ray worker process keeps
+    one evaluator per body. A worker that dies takes only its task's trials with it: Ray runs
+    that task again elsewhere (``max_retries``), and since a trial is deterministic the rows
+    are the same."""
+
+    def __init__(
+        self,
+        morph: Morphology,
+        timestep: float,
+        *,
+        address: str | None = None,
+        workers: int | None = None,
+    ):
+        try:
+            import ray
+        except ImportError:
+            raise RunnerError("--backend ray needs Ray: pip install 'acrocur[ray]'") from None
+        self._ray = ray
+        if not ray.is_initialized():
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(
+                    num_cpus=workers or os.cpu_count() or 1,
+                    include_dashboard=False,
+                    _node_ip_address="127.0.0.1",
+                    log_to_driver=False,
+                )
+        self.workers = int(ray.cluster_resources().get("CPU", 1))
+        self._morph = ray.put(morph)
+        self._timestep = timestep
+        self._task = ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(_ray_evaluate)
+
+    def run(self, specs: Sequence[TrialSpec]) -> list[TrialOutcome]:
+        size = max(1, len(specs) // (self.workers * TASKS_PER_WORKER))
+        refs = [
+            self._task.remote(self._morph, self._timestep, list(specs[i : i + size]))
+            for i in range(0, len(specs), size)
+        ]
+        return [out for chunk in self._ray.get(refs) for out in chunk]
+
+    def close(self) -> None:
+        pass  # the cluster outlives the run; a local Ray ends with the process
+
+
+RAY_RETRIES = 3  # times Ray reruns a task whose worker died
+_ray_evaluators: dict[tuple[str, float], TrialEvaluator] = {}
+
+
+def _ray_evaluate(morph: Morphology, timestep: float, specs: list[TrialSpec]):
+    key = (morph.digest, timestep)
+    if key not in _ray_evaluators:
+        _ray_evaluators[key] = TrialEvaluator(morph, timestep)
+    evaluator = _ray_evaluators[key]
+    crash = os.environ.get("ACROCUR_TEST_CRASH_ONCE")  # fault injection for the tests
+    if crash:
+        trial_id, marker = crash.split(":", 1)
+        if any(s.trial_id == int(trial_id) for s in specs) and not os.path.exists(marker):
+            open(marker, "w").close()
+            os._exit(1)  # the worker dies in the middle of its batch
+    return [evaluator.evaluate(s) for s in specs]
+
+
+class RunnerError(RuntimeError):
+    pass
+
+
+def make_runner(
+    morph: Morphology,
+    timestep: float,
+    workers: int | None = None,
+    *,
+    backend: str = "local",
+    address: str | None = None,
+) -> Runner:
+    """``workers`` None: all cores of this machine (local) or of the cluster (ray)."""
+    if backend == "ray":
+        return RayRunner(morph, timestep, address=address, workers=workers)
+    if backend != "local":
+        raise RunnerError(f"unknown backend {backend!r}; use local or ray")
     n = workers if workers is not None else (os.cpu_count() or 1)
     if n <= 1:
         return SerialRunner(morph, timestep)

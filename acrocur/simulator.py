@@ -37,7 +37,8 @@ MAX_SPEED = 200.0  # m/s or rad/s in any coordinate: beyond it the simulation ha
 
 CHUNKED, REFERENCE = "chunked", "reference"
 LAND = "land"  # an event of the loop, not a reason an episode ends
-HEALTH_EVERY = 64  # steps between divergence checks (a chunk never crosses one)
+HEALTH_EVERY = 128  # steps between divergence checks (a chunk never crosses one)
+MIN_CHUNK = 8  # shortest chunk of the chunked stepper, steps
 
 # What ended an episode. "done": the controller asked for no further action.
 DONE, FALL_LEG, FALL_BODY, NO_LANDING, DIVERGED = (
@@ -71,6 +72,9 @@ class Episode:
     time: float = 0.0  # s simulated
     start: FigureState | None = None
     end: FigureState | None = None  # the state the episode ended in
+    # (step, kp, theta, kd) at every change of the hip controls: enough to replay the episode's
+    # physics as bare mj_step calls (acrocur bench)
+    controls: list[tuple[int, float, float, float]] = field(default_factory=list)
 
     @property
     def completed(self) -> bool:
@@ -90,6 +94,8 @@ class Simulator:
         self.morph = morph
         self.timestep = timestep
         self.stepper = stepper
+        # When a list: every episode run is appended with its start (qpos, qvel) (for bench).
+        self.recorder: list | None = None
         self.model = compile_model(morph, timestep=timestep)
         self.physics = Physics(self.model)
         self.inertia = hip_inertia(morph)
@@ -136,11 +142,16 @@ class Simulator:
         (0-based) runs, as in a roll. ``track_height`` records each flight's peak height.
         ``stepper``: "chunked" (the default: MuJoCo steps in C between events) or
         "reference" (one step at a time); both give the same episode, bit for bit."""
+        if self.recorder is not None:
+            d = self.physics.data
+            start = (d.qpos.copy(), d.qvel.copy())
         loop = Loop(self, controller, allow_body_contact, track_height)
         if (stepper or self.stepper) == REFERENCE:
             loop.run_reference()
         else:
             loop.run_chunked()
+        if self.recorder is not None:
+            self.recorder.append((start, loop.ep))
         return loop.ep
 
     def _schedule(self, action: Action) -> list[tuple[int, float, float]]:
@@ -152,12 +163,19 @@ class Simulator:
         return out
 
     def _healthy(self) -> bool:
+        """No coordinate beyond MAX_SPEED (a NaN fails the comparison too), and no warning of
+        MuJoCo's that a state went bad (it resets such a state itself)."""
         d = self.physics.data
-        if not self.physics.finite():
+        if not np.abs(d.qvel).max() < MAX_SPEED:
             return False
-        if np.max(np.abs(d.qvel)) > MAX_SPEED:
-            return False
-        return not any(w.number for w in (d.warning[i] for i in range(len(d.warning))))
+        return not any(d.warning[w].number for w in _BAD_STATE_WARNINGS)
+
+
+_BAD_STATE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+)
 
 
 class Loop:
@@ -207,7 +225,9 @@ class Loop:
         offset = self.step - self.stage_start
         while self.schedule and offset >= self.schedule[0][0]:
             _, kp, theta = self.schedule.pop(0)
-            self.ph.set_pd(kp, theta, self.sim.kd(kp))
+            kd = self.sim.kd(kp)
+            self.ph.set_pd(kp, theta, kd)
+            self.ep.controls.append((self.step, kp, theta, kd))
 
     def _observe(self, foot: bool, leg: bool, body: bool, foot_x, height) -> str | None:
         """The event logic of one step just taken (``self.step`` counts it), up to an event.
@@ -317,34 +337,75 @@ class Loop:
 
     def _chunk_length(self) -> int:
         """Steps until the next piece boundary, time limit or health check, at most the
-        history the sensors keep."""
+        history the sensors keep; in flight, no further than a landing could come."""
         k = self.ph.history_size
         offset = self.step - self.stage_start
         if self.schedule:
             k = min(k, self.schedule[0][0] - offset)
         k = min(k, self.stage_start + self.max_stage + 1 - self.step)
         k = min(k, HEALTH_EVERY - self.step % HEALTH_EVERY)
+        if self.air and self.step:
+            k = min(k, max(self.min_flight - self.air, self._steps_to_touchdown()))
         return max(1, k)
 
+    def _steps_to_touchdown(self) -> int:
+        """A cautious guess of the steps until the sole reaches the ground, falling freely: a
+        chunk that ends before the landing costs no second stepping."""
+        h, v = self.ph.sole_clearance()
+        if h <= 0:
+            return MIN_CHUNK
+        g = 9.81
+        t = (v + math.sqrt(v * v + 2 * g * h)) / g  # root of h + v·t − g·t²/2 = 0
+        return max(MIN_CHUNK, int(0.7 * t / self.sim.timestep))
+
     def _fast_forward(self, k: int, foot, leg, body) -> bool:
-        """Account for a chunk in which no event can happen; False if one might."""
-        if leg.any() or (not self.body_ok and body.any()):
+        """Account for a chunk with no landing and no fall in it, all at once (the event logic
+        of :meth:`_observe`, vectorised); False if the chunk holds an event."""
+        fall = leg | body if not self.body_ok else leg
+        if fall.any():
             return False
         contact = foot | body
         if contact.all() and self.air == 0:
-            pass  # all stance: nothing changes
+            self.air = 0  # stance throughout: nothing happens
         elif not contact.any():
-            if self.track_height:
-                heights = self.ph.recent_heights(k)
-                airborne = heights if self.air else heights[1:]
-                if airborne.size:
-                    self.peak = max(self.peak, float(airborne.max()))
-            if self.air == 0:
-                self.takeoff_step = self.step + 1
-                self.takeoff_foot_x = float(self.ph.recent_foot_x(k)[0])
-            self.air += k
+            self._fly(k)  # flight throughout
         else:
-            return False
+            return self._mixed(k, foot, contact)
+        self.step += k
+        self._handle(self._limit())
+        return True
+
+    def _fly(self, k: int) -> None:
+        if self.track_height:
+            heights = self.ph.recent_heights(k)
+            airborne = heights if self.air else heights[1:]
+            if airborne.size:
+                self.peak = max(self.peak, float(airborne.max()))
+        if self.air == 0:
+            self.takeoff_step = self.step + 1
+            self.takeoff_foot_x = float(self.ph.recent_foot_x(k)[0])
+        self.air += k
+
+    def _mixed(self, k: int, foot, contact) -> bool:
+        steps = np.arange(k)
+        last_contact = np.maximum.accumulate(np.where(contact, steps, -1))
+        # consecutive steps without contact up to and including each step
+        air_after = np.where(last_contact < 0, self.air + steps + 1, steps - last_contact)
+        air_before = np.empty(k, dtype=np.int64)
+        air_before[0] = self.air
+        air_before[1:] = air_after[:-1]
+        if (foot & (air_before >= self.min_flight)).any():
+            return False  # a landing
+        if self.track_height:
+            airborne = air_before > 0
+            if airborne.any():
+                self.peak = max(self.peak, float(self.ph.recent_heights(k)[airborne].max()))
+        takeoffs = np.flatnonzero(~contact & (air_before == 0))
+        if takeoffs.size:
+            j = int(takeoffs[-1])
+            self.takeoff_step = self.step + j + 1
+            self.takeoff_foot_x = float(self.ph.recent_foot_x(k)[j])
+        self.air = int(air_after[-1])
         self.step += k
         self._handle(self._limit())
         return True

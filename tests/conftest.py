@@ -16,9 +16,9 @@ def c1() -> morphology.Morphology:
     return morphology.resolve("C1")
 
 
-def learn_small(run_dir: Path, *, workers: int = 2, **overrides) -> Path:
+def learn_small(run_dir: Path, *, workers: int = 2, backend: str = "local", **overrides) -> Path:
     config, entries = learning.plan_run(run_dir, **{**SMALL_RUN, **overrides})
-    learning.learn(run_dir, config, entries, workers=workers)
+    learning.learn(run_dir, config, entries, workers=workers, backend=backend)
     return run_dir
 
 
