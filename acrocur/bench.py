@@ -143,8 +143,13 @@ def run(
         recordings = record(morph, timestep, specs)
         serial_steps, serial_trials, _ = trial_rate(morph, timestep, specs, 1)
         # The machine is shared and noisy: interleave the two measurements, take medians.
-        rounds = [(trial_rate(morph, timestep, specs, workers),
-                   raw_rate(morph, timestep, recordings, workers)) for _ in range(ROUNDS)]
+        rounds = [
+            (
+                trial_rate(morph, timestep, specs, workers),
+                raw_rate(morph, timestep, recordings, workers),
+            )
+            for _ in range(ROUNDS)
+        ]
         steps = float(np.median([t[0] for t, _ in rounds]))
         trials_per_s = float(np.median([t[1] for t, _ in rounds]))
         realtime = float(np.median([t[2] for t, _ in rounds]))

@@ -273,7 +273,12 @@ def _phase_command(phase: str):
     @click.option("--workers", "-w", type=click.IntRange(min=1), help="Worker processes.")
     def command(run, skill, trials, workers):
         result = learning.run_phase(
-            run, skill, phase, trials=trials, workers=workers, progress=Progress(trials or 0)
+            run,
+            skill,
+            phase,
+            trials=trials,
+            workers=workers,
+            progress=Progress(trials or learning.PHASE_DEFAULT_TRIALS[phase]),
         )
         click.echo(result)
 
