@@ -6,6 +6,7 @@ Everything else reads the simulation through :class:`Physics` (``foot_contact()`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -137,8 +138,12 @@ class Physics:
         n = self.history_size
         block = self.data.history[adr : adr + 3 * (2 + 2 * n)].reshape(3, 2 + 2 * n)
         cursor = int(block[0, 1])
-        rows = np.arange(cursor - k + 1, cursor + 1) % n
-        flags = block[:, 2 + n :][:, rows] > 0
+        first = cursor - k + 1
+        if first >= 0:  # no wrap-around: a slice, no copy
+            values = block[:, 2 + n + first : 2 + n + cursor + 1]
+        else:
+            values = block[:, 2 + n :][:, np.arange(first, cursor + 1) % n]
+        flags = values > 0
         return flags[0], flags[1], flags[2]
 
     def recent_foot_x(self, k: int) -> np.ndarray:
@@ -148,10 +153,16 @@ class Physics:
     def sole_clearance(self) -> tuple[float, float]:
         """(m, m/s): height of the foot's lowest point above z = 0, and its rate, from the
         heel and toe sites over the last two steps."""
-        heel, toe = self._height_hist[3], self._height_hist[4]
-        z = np.minimum(self._recent(heel, 3, 2)[:, 2], self._recent(toe, 3, 2)[:, 2])
-        z = z - self._site_radius[3]
-        return float(z[1]), float(z[1] - z[0]) / self.model.opt.timestep
+        h, n = self.data.history, self.history_size
+        lowest, rate = math.inf, 0.0
+        for adr in (self._height_hist[3], self._height_hist[4]):
+            cursor = int(h[adr + 1])
+            base = adr + 2 + n
+            z = h[base + 3 * cursor + 2]
+            if z < lowest:
+                lowest = z
+                rate = (z - h[base + 3 * ((cursor - 1) % n) + 2]) / self.model.opt.timestep
+        return float(lowest - self._site_radius[3]), float(rate)
 
     def recent_heights(self, k: int) -> np.ndarray:
         """``(k,)`` highest point of the figure over the last k steps."""

@@ -39,6 +39,7 @@ CHUNKED, REFERENCE = "chunked", "reference"
 LAND = "land"  # an event of the loop, not a reason an episode ends
 HEALTH_EVERY = 128  # steps between divergence checks (a chunk never crosses one)
 MIN_CHUNK = 8  # shortest chunk of the chunked stepper, steps
+TOUCHDOWN_SHARE = 0.7  # of the free-fall time to touchdown a flight chunk may run
 
 # What ended an episode. "done": the controller asked for no further action.
 DONE, FALL_LEG, FALL_BODY, NO_LANDING, DIVERGED = (
@@ -168,13 +169,15 @@ class Simulator:
         d = self.physics.data
         if not np.abs(d.qvel).max() < MAX_SPEED:
             return False
-        return not any(d.warning[w].number for w in _BAD_STATE_WARNINGS)
+        return not d.warning.number[_BAD_STATE_WARNINGS].any()
 
 
-_BAD_STATE_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
+_BAD_STATE_WARNINGS = np.array(
+    [
+        int(mujoco.mjtWarning.mjWARN_BADQACC),
+        int(mujoco.mjtWarning.mjWARN_BADQVEL),
+        int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    ]
 )
 
 
@@ -356,18 +359,19 @@ class Loop:
             return MIN_CHUNK
         g = 9.81
         t = (v + math.sqrt(v * v + 2 * g * h)) / g  # root of h + v·t − g·t²/2 = 0
-        return max(MIN_CHUNK, int(0.7 * t / self.sim.timestep))
+        return max(MIN_CHUNK, int(TOUCHDOWN_SHARE * t / self.sim.timestep))
 
     def _fast_forward(self, k: int, foot, leg, body) -> bool:
         """Account for a chunk with no landing and no fall in it, all at once (the event logic
         of :meth:`_observe`, vectorised); False if the chunk holds an event."""
-        fall = leg | body if not self.body_ok else leg
-        if fall.any():
-            return False
+        # Byte searches: far cheaper than numpy reductions on arrays this small.
+        if b"\x01" in (leg if self.body_ok else leg | body).tobytes():
+            return False  # a fall
         contact = foot | body
-        if contact.all() and self.air == 0:
-            self.air = 0  # stance throughout: nothing happens
-        elif not contact.any():
+        touching = contact.tobytes()
+        if self.air == 0 and b"\x00" not in touching:
+            pass  # stance throughout: nothing happens
+        elif b"\x01" not in touching:
             self._fly(k)  # flight throughout
         else:
             return self._mixed(k, foot, contact)
