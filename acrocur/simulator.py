@@ -39,7 +39,7 @@ CHUNKED, REFERENCE = "chunked", "reference"
 LAND = "land"  # an event of the loop, not a reason an episode ends
 HEALTH_EVERY = 128  # steps between divergence checks (a chunk never crosses one)
 MIN_CHUNK = 8  # shortest chunk of the chunked stepper, steps
-TOUCHDOWN_SHARE = 0.7  # of the free-fall time to touchdown a flight chunk may run
+TOUCHDOWN_SHARE = 0.4  # of the free-fall time to touchdown a flight chunk may run
 
 # What ended an episode. "done": the controller asked for no further action.
 DONE, FALL_LEG, FALL_BODY, NO_LANDING, DIVERGED = (
