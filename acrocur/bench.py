@@ -28,7 +28,7 @@ from acrocur.trial import TrialSpec
 
 BENCH_SKILLS = ("hop",)
 MUTATION = 0.05  # unit-cube step of the benchmark's mutations of the seed action
-ROUNDS = 3  # interleaved measurements of trials and of raw stepping
+ROUNDS = 5  # interleaved measurements of trials and of raw stepping
 
 
 @dataclass(frozen=True)
