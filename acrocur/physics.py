@@ -99,11 +99,6 @@ class Physics:
     def foot_contact(self) -> bool:
         return self.data.sensordata[self.sensor_foot] > 0
 
-    def other_contact(self) -> tuple[bool, bool]:
-        """(leg touches the world, body touches the world)."""
-        sd = self.data.sensordata
-        return sd[self.sensor_leg] > 0, sd[self.sensor_body] > 0
-
     def hip_angle(self) -> float:
         return float(self.data.qpos[self._q_hip])
 

@@ -55,14 +55,21 @@ def build(run_dir: Path) -> dict[str, Any]:
         "trials": int(total),
         "sim_time": float(sim_time),
         "skills": skills,
-        "span_s": span,
+        # from the first batch written to the last: the run's wall time, if it ran in one go
+        "wall_s": span,
+        "trials_per_s": total / span if span > 0 else None,
     }
 
 
 def format_table(doc: dict[str, Any]) -> str:
     lines = [
         f"run {doc['run']}: body {doc['morphology']}, seed {doc['seed']}, "
-        f"{doc['trials']}/{doc['budget']} trials, {doc['sim_time']:.0f} s simulated",
+        f"{doc['trials']}/{doc['budget']} trials, {doc['sim_time']:.0f} s simulated"
+        + (
+            f", {doc['wall_s']:.0f} s wall, {doc['trials_per_s']:.1f} trials/s"
+            if doc["trials_per_s"]
+            else ""
+        ),
         f"{'skill':<11}{'trials':>7}{'ok':>7}  {'phases':<40}{'verified range':<22}"
         f"{'paper':<20}{'reliability':>11}",
     ]
