@@ -72,10 +72,17 @@ def plan_run(
             skills=tuple(skills) if skills else tuple(existing["skills"]),
         )
         run_folder.check_compatible(existing, config, run_dir)
-        if config.trials < existing["trials"]:
+        # The budget and the skills fix how the phases split the trials, so a run continues
+        # only under the ones it was started with (raising a budget is not supported yet).
+        if config.trials != existing["trials"]:
             raise RunError(
-                f"{run_dir} has a budget of {existing['trials']} trials; "
-                f"--trials can raise it, not lower it to {config.trials}"
+                f"{run_dir} was started with a budget of {existing['trials']} trials; "
+                f"it continues only with that budget, not {config.trials}"
+            )
+        if list(config.skills) != list(existing["skills"]):
+            raise RunError(
+                f"{run_dir} was started with skills {','.join(existing['skills'])}; "
+                f"it continues only with those, not {','.join(config.skills)}"
             )
     else:
         morph = morphology_mod.resolve(morphology or "C1")

@@ -192,6 +192,22 @@ def test_learn_on_a_run_of_another_body_is_refused_and_changes_nothing(
     assert sorted((p.relative_to(run), p.stat().st_mtime_ns) for p in run.rglob("*")) == before
 
 
+def test_learn_again_on_a_finished_run_replays_it_and_another_budget_is_refused(
+    runner, learned_run, tmp_path
+):
+    run = tmp_path / "again"
+    shutil.copytree(learned_run, run)
+    result = runner.invoke(cli, ["learn", str(run)])
+    assert result.exit_code == 0, result.output
+    assert "240 trials" in result.stdout
+    before = sorted((p.relative_to(run), p.stat().st_mtime_ns) for p in run.rglob("*.parquet"))
+    _fails(runner, ["learn", str(run), "--trials", "500"], "budget of 240 trials")
+    _fails(runner, ["learn", str(run), "--seed", "9"], "was started with seed 3")
+    assert (
+        sorted((p.relative_to(run), p.stat().st_mtime_ns) for p in run.rglob("*.parquet")) == before
+    )
+
+
 def test_query_without_a_model_names_the_skill(runner, tmp_path, learned_run):
     run = tmp_path / "nomodel"
     shutil.copytree(learned_run, run)
