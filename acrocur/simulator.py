@@ -373,8 +373,37 @@ class Loop:
             pass  # stance throughout: nothing happens
         elif b"\x01" not in touching:
             self._fly(k)  # flight throughout
-        else:
+        elif self.track_height:
             return self._mixed(k, foot, contact)
+        else:
+            return self._runs(k, foot.tobytes(), touching)
+        self.step += k
+        self._handle(self._limit())
+        return True
+
+    def _runs(self, k: int, foot: bytes, touching: bytes) -> bool:
+        """:meth:`_mixed` without height tracking, walking the chunk's runs of contact and of
+        flight with byte searches (there are only a few runs in a chunk)."""
+        air, pos, takeoff = self.air, 0, -1
+        if air == 0 and touching[0] == 0:
+            takeoff = 0
+        while pos < k:
+            hit = touching.find(b"\x01", pos)  # next step in contact
+            if hit < 0:
+                air += k - pos
+                break
+            air += hit - pos
+            if air >= self.min_flight and foot[hit]:
+                return False  # a landing
+            air = 0
+            pos = touching.find(b"\x00", hit)  # next step in flight: a take-off
+            if pos < 0:
+                break
+            takeoff = pos
+        if takeoff >= 0:
+            self.takeoff_step = self.step + takeoff + 1
+            self.takeoff_foot_x = float(self.ph.recent_foot_x(k)[takeoff])
+        self.air = air
         self.step += k
         self._handle(self._limit())
         return True
