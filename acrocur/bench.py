@@ -6,7 +6,8 @@
    real-time factor (simulated seconds per wall second, summed over workers).
 2. The very same physics, raw: each trial's recorded control changes replayed as bare
    ``mj_step(m, d, nstep=k)`` calls from the same start, nothing else (no events, no logging),
-   one process per worker.
+   one process per worker. Trials and raw stepping alternate in blocks of ``BLOCK`` trials, so
+   both are measured in the same moments of a shared, noisy machine.
 3. Their ratio: how close acrocur comes to what MuJoCo allows on these cores.
 """
 
@@ -28,7 +29,8 @@ from acrocur.trial import TrialSpec
 
 BENCH_SKILLS = ("hop",)
 MUTATION = 0.05  # unit-cube step of the benchmark's mutations of the seed action
-ROUNDS = 5  # interleaved measurements of trials and of raw stepping
+ROUNDS = 3  # measurements of the pair, for medians
+BLOCK = 16  # trials per block: trials and raw stepping alternate block by block
 
 
 @dataclass(frozen=True)
@@ -95,34 +97,52 @@ def _replay_raw(recordings: list[Recording]) -> tuple[int, float]:
     return steps, time.perf_counter() - t0
 
 
-def raw_rate(
-    morph: Morphology, timestep: float, recordings: list[Recording], workers: int
-) -> float:
-    """Steps per second of bare ``mj_step`` over the recordings, on ``workers`` processes."""
-    shares = [recordings[i::workers] for i in range(workers)]
-    with ProcessPoolExecutor(workers, initializer=_init_raw, initargs=(morph, timestep)) as pool:
-        list(pool.map(_replay_raw, [[r] for r in recordings[:workers]]))  # warm up
-        t0 = time.perf_counter()
-        results = list(pool.map(_replay_raw, shares))
-        wall = time.perf_counter() - t0
-    return sum(s for s, _ in results) / wall
-
-
-def trial_rate(
-    morph: Morphology, timestep: float, specs: list[TrialSpec], workers: int
-) -> tuple[float, float, float]:
-    """(steps/s, trials/s, simulated s per wall s) of real trials through the runner."""
+def paired_rates(
+    morph: Morphology,
+    timestep: float,
+    specs: list[TrialSpec],
+    recordings: list[Recording],
+    workers: int,
+) -> dict[str, float]:
+    """Real trials and the raw stepping of the same physics, measured in alternating blocks of
+    ``BLOCK`` trials so that both see the same moments of a noisy machine. Both hand out small
+    tasks to ``workers`` processes, so both balance their load alike."""
     runner = make_runner(morph, timestep, workers)
+    pool = ProcessPoolExecutor(workers, initializer=_init_raw, initargs=(morph, timestep))
     try:
         runner.run(specs[: max(1, workers)])  # warm up: start the workers, settle rest states
-        t0 = time.perf_counter()
-        outcomes = runner.run(specs)
-        wall = time.perf_counter() - t0
+        list(pool.map(_replay_raw, [[r] for r in recordings[:workers]]))
+        trial_wall = raw_wall = 0.0
+        steps = sim_time = raw_steps = 0
+        for i in range(0, len(specs), BLOCK):
+            t0 = time.perf_counter()
+            outcomes = runner.run(specs[i : i + BLOCK])
+            trial_wall += time.perf_counter() - t0
+            steps += sum(o.steps for o in outcomes)
+            sim_time += sum(o.sim_time for o in outcomes)
+            t0 = time.perf_counter()
+            done = list(pool.map(_replay_raw, [[r] for r in recordings[i : i + BLOCK]]))
+            raw_wall += time.perf_counter() - t0
+            raw_steps += sum(n for n, _ in done)
     finally:
         runner.close()
-    steps = sum(o.steps for o in outcomes)
-    sim_time = sum(o.sim_time for o in outcomes)
-    return steps / wall, len(specs) / wall, sim_time / wall
+        pool.shutdown()
+    return {
+        "trial_steps_per_s": steps / trial_wall,
+        "raw_steps_per_s": raw_steps / raw_wall,
+        "trials_per_s": len(specs) / trial_wall,
+        "realtime_factor": sim_time / trial_wall,
+    }
+
+
+def trial_rate(morph: Morphology, timestep: float, specs: list[TrialSpec]) -> tuple[float, float]:
+    """(steps/s, trials/s) of real trials in this process."""
+    runner = make_runner(morph, timestep, 1)
+    runner.run(specs[:1])
+    t0 = time.perf_counter()
+    outcomes = runner.run(specs)
+    wall = time.perf_counter() - t0
+    return sum(o.steps for o in outcomes) / wall, len(specs) / wall
 
 
 def run(
@@ -141,27 +161,20 @@ def run(
     for skill in BENCH_SKILLS:
         specs = bench_specs(morph, skill, trials)
         recordings = record(morph, timestep, specs)
-        serial_steps, serial_trials, _ = trial_rate(morph, timestep, specs, 1)
-        # The machine is shared and noisy: interleave the two measurements, take medians.
-        rounds = [
-            (
-                trial_rate(morph, timestep, specs, workers),
-                raw_rate(morph, timestep, recordings, workers),
-            )
-            for _ in range(ROUNDS)
-        ]
-        steps = float(np.median([t[0] for t, _ in rounds]))
-        trials_per_s = float(np.median([t[1] for t, _ in rounds]))
-        realtime = float(np.median([t[2] for t, _ in rounds]))
-        raw = float(np.median([r for _, r in rounds]))
-        ratio = float(np.median([t[0] / r for t, r in rounds]))
+        serial_steps, serial_trials = trial_rate(morph, timestep, specs)
+        rounds = [paired_rates(morph, timestep, specs, recordings, workers) for _ in range(ROUNDS)]
+        med = {key: float(np.median([r[key] for r in rounds])) for key in rounds[0]}
+        ratios = [r["trial_steps_per_s"] / r["raw_steps_per_s"] for r in rounds]
+        steps, raw = med["trial_steps_per_s"], med["raw_steps_per_s"]
+        trials_per_s, realtime = med["trials_per_s"], med["realtime_factor"]
+        ratio = float(np.median(ratios))
         out["trials_per_s"][skill] = trials_per_s
         out["skills"][skill] = {
             "trial_steps_per_s_serial": serial_steps,
             "trial_steps_per_s": steps,
             "raw_steps_per_s": raw,
             "ratio": ratio,
-            "ratios": [t[0] / r for t, r in rounds],
+            "ratios": ratios,
             "speedup": steps / serial_steps,
             "trials_per_s_serial": serial_trials,
             "trials_per_s": trials_per_s,
