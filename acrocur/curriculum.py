@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from acrocur import skill_model
+from acrocur.action import Action
 from acrocur.experience_log import ExperienceLog, connect, read_batches
 from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
@@ -139,7 +140,7 @@ class Curriculum:
             skill,
             seed=(self.seed, index, 2),
             budget=budget - achieve.used - explore.used,
-            candidates=self.candidates(query),
+            candidates=load_candidates(self.run_dir, query),
             query=query,
         )
         self.drive(skill, generalize)
@@ -186,18 +187,18 @@ class Curriculum:
         self.log.append(self.next_batch, skill, specs, outcomes)
         return outcomes
 
-    def candidates(self, query: str) -> list[Candidate]:
-        from acrocur.action import Action
 
-        con = connect(self.run_dir)
-        try:
-            rows = con.execute(query).fetchall()
-        finally:
-            con.close()
-        return [
-            Candidate(tid, Action.from_list(action), value, spread)
-            for tid, action, value, spread in rows
-        ]
+def load_candidates(run_dir: Path, query: str) -> list[Candidate]:
+    """The experiences a :func:`candidate_query` selects from the run's log."""
+    con = connect(run_dir)
+    try:
+        rows = con.execute(query).fetchall()
+    finally:
+        con.close()
+    return [
+        Candidate(tid, Action.from_list(action), value, spread)
+        for tid, action, value, spread in rows
+    ]
 
 
 def candidate_query(skill: Skill) -> str:

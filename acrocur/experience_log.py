@@ -23,7 +23,9 @@ import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from acrocur.trial import TrialOutcome, TrialSpec
+from acrocur.action import Action
+from acrocur.physics import FigureState
+from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
 EXPERIENCES, LANDINGS = "experiences", "landings"
 TASK_COLUMNS = ("speed", "length", "height")  # flat columns for the task parameters
@@ -219,10 +221,6 @@ def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOu
     """Every committed batch as the specs and outcomes it was written from, by batch number.
 
     Used to resume: the curriculum replays these through its phases instead of simulating."""
-    from acrocur.action import Action
-    from acrocur.physics import FigureState
-    from acrocur.trial import LandingRecord
-
     landings: dict[int, list[LandingRecord]] = {}
     for path in batch_files(run_dir, LANDINGS):
         for r in pq.read_table(path, schema=LANDING_SCHEMA).to_pylist():

@@ -8,20 +8,32 @@ other settings fails with nothing on disk changed.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from acrocur import morphology as morphology_mod
 from acrocur import run_folder, skill_model
-from acrocur.curriculum import DEFAULT_PLAN, Curriculum, load_plan, select
-from acrocur.experience_log import ExperienceLog
+from acrocur.curriculum import (
+    DEFAULT_PLAN,
+    Curriculum,
+    candidate_query,
+    load_candidates,
+    load_plan,
+    select,
+)
+from acrocur.experience_log import ExperienceLog, read_batches
 from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.morphology import Morphology
+from acrocur.phases.achieve import Achieve
+from acrocur.phases.explore import Explore
+from acrocur.phases.generalize import Generalize
 from acrocur.progress import Progress
 from acrocur.run_folder import RunConfig, RunError
-from acrocur.runner import TrialEvaluator, make_runner
+from acrocur.runner import Runner, TrialEvaluator, make_runner
+from acrocur.skills import make_skill, skill_class
 from acrocur.trial import TrialSpec
 
 DEFAULT_TRIALS = 2000
@@ -118,20 +130,44 @@ def learn(
     existing = run_dir / run_folder.RUN_TOML
     created = run_folder.read(run_dir).get("created") if existing.exists() else None
     run_folder.write(run_dir, config, created=created)
-    log = _log(run_dir, config)
-    runner = make_runner(
-        config.morphology, config.timestep, workers, backend=backend, address=address
-    )
     progress = progress or Progress(config.trials, enabled=False)
-    try:
+    with _running(
+        config.morphology,
+        config.timestep,
+        progress,
+        workers=workers,
+        backend=backend,
+        address=address,
+    ) as runner:
         curriculum = Curriculum(
-            run_dir, config.morphology, log, runner, seed=config.seed, progress=progress
+            run_dir,
+            config.morphology,
+            _log(run_dir, config),
+            runner,
+            seed=config.seed,
+            progress=progress,
         )
         models = curriculum.learn(entries, config.trials)
+    return LearnResult(run_dir, curriculum.next_trial, progress.elapsed, progress.rate, models)
+
+
+@contextmanager
+def _running(
+    morph: Morphology,
+    timestep: float,
+    progress: Progress,
+    *,
+    workers: int | None,
+    backend: str = "local",
+    address: str | None = None,
+) -> Iterator[Runner]:
+    """A runner for the duration of some work, closed (with the progress line) at its end."""
+    runner = make_runner(morph, timestep, workers, backend=backend, address=address)
+    try:
+        yield runner
     finally:
         runner.close()
         progress.close()
-    return LearnResult(run_dir, curriculum.next_trial, progress.elapsed, progress.rate, models)
 
 
 def _log(run_dir: Path, config: RunConfig) -> ExperienceLog:
@@ -154,8 +190,6 @@ def query(
     run_dir: Path, skill: str, request: dict[str, float], *, simulate: bool = False
 ) -> dict[str, Any]:
     """The action a skill model returns for a request; with ``simulate``, its outcome too."""
-    from acrocur.skills import skill_class
-
     skill_class(skill)  # an unknown skill is named as such, before any file is read
     doc, morph = open_run(run_dir)
     model = skill_model.load(run_dir, skill)
@@ -201,25 +235,17 @@ def run_phase(
 
     Achieve starts from the skill's seed action; explore from every success of the skill in the
     log; generalize from the log's candidates, and writes the model."""
-    from acrocur.curriculum import candidate_query
-    from acrocur.experience_log import read_batches
-    from acrocur.phases.achieve import Achieve
-    from acrocur.phases.explore import Explore
-    from acrocur.phases.generalize import Generalize
-    from acrocur.skills import make_skill
-
     doc, morph = open_run(run_dir)
     skill = make_skill(skill_name, morph)
     trials = trials or PHASE_DEFAULT_TRIALS[phase]
     batches = read_batches(run_dir)
     pairs = [(s, o) for specs, outs in batches.values() for s, o in zip(specs, outs, strict=True)]
-    successes = [(s, o) for s, o in pairs if s.skill == skill_name and o.success]
     next_batch = max(batches, default=-1) + 1
     seed = (doc["seed"], next_batch, 1000 + ("achieve", "explore", "generalize").index(phase))
+    p = _phase_by_hand(run_dir, skill, phase, pairs, seed=seed, trials=trials)
     config = RunConfig(morph, doc["seed"], doc["timestep"], doc["trials"], tuple(doc["skills"]))
-    runner = make_runner(morph, doc["timestep"], workers)
     progress = progress or Progress(trials, enabled=False)
-    try:
+    with _running(morph, doc["timestep"], progress, workers=workers) as runner:
         curriculum = Curriculum(
             run_dir,
             morph,
@@ -231,28 +257,7 @@ def run_phase(
         )
         curriculum.next_batch = next_batch
         curriculum.next_trial = max((s.trial_id for s, _ in pairs), default=-1) + 1
-        if phase == "achieve":
-            p = Achieve(skill, seed=seed, budget=trials)
-        elif phase == "explore":
-            if not successes:
-                raise RunError(
-                    f"{run_dir} has no successful {skill_name} trial to explore "
-                    f"from; run acrocur achieve {run_dir} --skill {skill_name} first"
-                )
-            p = Explore(skill, seed=seed, budget=trials, starts=successes)
-        else:
-            query_sql = candidate_query(skill)
-            candidates = curriculum.candidates(query_sql)
-            if len(candidates) < 2:
-                raise RunError(
-                    f"{run_dir} has too few successful {skill_name} trials to "
-                    f"generalize; run acrocur explore {run_dir} --skill {skill_name}"
-                )
-            p = Generalize(skill, seed=seed, budget=trials, candidates=candidates, query=query_sql)
         curriculum.drive(skill, p)
-    finally:
-        runner.close()
-        progress.close()
     summary = f"{skill_name} {phase}: {p.used} trials"
     if phase == "achieve":
         summary += f", {'a success' if p.successes else 'no success yet'}"
@@ -262,3 +267,26 @@ def run_phase(
         skill_model.save(run_dir, p.model)
         summary += f", verified range {p.model.verified}, reliability {p.model.reliability}"
     return summary
+
+
+def _phase_by_hand(run_dir: Path, skill, phase: str, pairs, *, seed, trials: int):
+    """The phase, built from what the log holds; refused before any worker starts if the log
+    holds too little for it."""
+    if phase == "achieve":
+        return Achieve(skill, seed=seed, budget=trials)
+    if phase == "explore":
+        successes = [(s, o) for s, o in pairs if s.skill == skill.name and o.success]
+        if not successes:
+            raise RunError(
+                f"{run_dir} has no successful {skill.name} trial to explore "
+                f"from; run acrocur achieve {run_dir} --skill {skill.name} first"
+            )
+        return Explore(skill, seed=seed, budget=trials, starts=successes)
+    query_sql = candidate_query(skill)
+    candidates = load_candidates(run_dir, query_sql)
+    if len(candidates) < 2:
+        raise RunError(
+            f"{run_dir} has too few successful {skill.name} trials to "
+            f"generalize; run acrocur explore {run_dir} --skill {skill.name}"
+        )
+    return Generalize(skill, seed=seed, budget=trials, candidates=candidates, query=query_sql)

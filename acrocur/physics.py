@@ -78,13 +78,14 @@ class Physics:
         self._site_radius = m.site_size[self._sites, 0].copy()
         height_ids = [sensor_id(names.HEIGHT_SENSORS + n) for n in site_names]
         # sensordata index of each site's z, and its history address
+        self._height_z = np.array([m.sensor_adr[i] + 2 for i in height_ids])
+        self._height_hist = [int(m.sensor_historyadr[i]) for i in height_ids]
+        self._foot_radius = float(m.geom_size[self._foot_geom, 0])
         # The three contact sensors' histories lie side by side, one block of (2 + 2n) each.
         n = names.HISTORY
         adrs = [self._hist[key][0] for key in ("foot", "leg", "body")]
         assert adrs[1] - adrs[0] == adrs[2] - adrs[1] == 2 + 2 * n, "contact sensors not adjacent"
         self._contact_block = adrs[0]
-        self._height_z = np.array([m.sensor_adr[i] + 2 for i in height_ids])
-        self._height_hist = [int(m.sensor_historyadr[i]) for i in height_ids]
         self.history_size = names.HISTORY
 
     # --- control -------------------------------------------------------------------------
@@ -157,7 +158,7 @@ class Physics:
             if z < lowest:
                 lowest = z
                 rate = (z - h[base + 3 * ((cursor - 1) % n) + 2]) / self.model.opt.timestep
-        return float(lowest - self._site_radius[3]), float(rate)
+        return float(lowest - self._foot_radius), float(rate)
 
     def recent_heights(self, k: int) -> np.ndarray:
         """``(k,)`` highest point of the figure over the last k steps."""
@@ -185,7 +186,3 @@ class Physics:
             pitch=float(d.qpos[self._q_rot]),
             hip=float(d.qpos[self._q_hip]),
         )
-
-    def finite(self) -> bool:
-        d = self.data
-        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
