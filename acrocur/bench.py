@@ -1,14 +1,17 @@
 """Throughput on this machine: acrocur's trials against MuJoCo's own stepping of the same physics.
 
 1. A fixed set of real trials per skill (the skill's seed action and mutations of it: hops,
-   stumbles and falls, as the explore phase sees them) is run through the runner, serially and
-   with all workers: physics steps per second inside real trials, trials per second, and the
+   stumbles and falls, as the explore phase sees them) is run through the runner, on one
+   worker and on all: physics steps per second inside real trials, trials per second, and the
    real-time factor (simulated seconds per wall second, summed over workers).
 2. The very same physics, raw: each trial's recorded control changes replayed as bare
    ``mj_step(m, d, nstep=k)`` calls from the same start, nothing else (no events, no logging),
-   one process per worker. Trials and raw stepping alternate in blocks of ``BLOCK`` trials, so
-   both are measured in the same moments of a shared, noisy machine.
-3. Their ratio: how close acrocur comes to what MuJoCo allows on these cores.
+   one process per worker, and in one process.
+3. Their ratio: how close acrocur comes to what MuJoCo allows on these cores; and how much
+   all workers gain over one, for the trials and for the raw stepping.
+
+All of it is measured in turns of ``BLOCK`` trials, so that every rate compared sees the same
+moments of a shared, noisy machine, in ``ROUNDS`` rounds for medians.
 """
 
 from __future__ import annotations
@@ -104,45 +107,51 @@ def paired_rates(
     recordings: list[Recording],
     workers: int,
 ) -> dict[str, float]:
-    """Real trials and the raw stepping of the same physics, measured in alternating blocks of
-    ``BLOCK`` trials so that both see the same moments of a noisy machine. Both hand out small
-    tasks to ``workers`` processes, so both balance their load alike."""
+    """Real trials with all workers, the same trials on one worker, and the raw stepping of the
+    same physics, measured in turns of ``BLOCK`` trials so that all three see the same moments
+    of a noisy machine. Pools hand out small tasks, so the trials and the raw stepping balance
+    their load alike."""
+    serial = make_runner(morph, timestep, 1)
     runner = make_runner(morph, timestep, workers)
     pool = ProcessPoolExecutor(workers, initializer=_init_raw, initargs=(morph, timestep))
+    walls = {"serial": 0.0, "trials": 0.0, "raw": 0.0, "raw_serial": 0.0}
+    _init_raw(morph, timestep)
+    steps = sim_time = raw_steps = 0
     try:
-        runner.run(specs[: max(1, workers)])  # warm up: start the workers, settle rest states
+        serial.run(specs[:1])  # warm up: start the workers, settle rest states
+        runner.run(specs[: max(1, workers)])
         list(pool.map(_replay_raw, [[r] for r in recordings[:workers]]))
-        trial_wall = raw_wall = 0.0
-        steps = sim_time = raw_steps = 0
         for i in range(0, len(specs), BLOCK):
+            block = specs[i : i + BLOCK]
             t0 = time.perf_counter()
-            outcomes = runner.run(specs[i : i + BLOCK])
-            trial_wall += time.perf_counter() - t0
+            serial.run(block)
+            t1 = time.perf_counter()
+            outcomes = runner.run(block)
+            t2 = time.perf_counter()
+            done = list(pool.map(_replay_raw, [[r] for r in recordings[i : i + BLOCK]]))
+            t3 = time.perf_counter()
+            _replay_raw(recordings[i : i + BLOCK])
+            t4 = time.perf_counter()
+            walls["serial"] += t1 - t0
+            walls["trials"] += t2 - t1
+            walls["raw"] += t3 - t2
+            walls["raw_serial"] += t4 - t3
             steps += sum(o.steps for o in outcomes)
             sim_time += sum(o.sim_time for o in outcomes)
-            t0 = time.perf_counter()
-            done = list(pool.map(_replay_raw, [[r] for r in recordings[i : i + BLOCK]]))
-            raw_wall += time.perf_counter() - t0
             raw_steps += sum(n for n, _ in done)
     finally:
+        serial.close()
         runner.close()
         pool.shutdown()
     return {
-        "trial_steps_per_s": steps / trial_wall,
-        "raw_steps_per_s": raw_steps / raw_wall,
-        "trials_per_s": len(specs) / trial_wall,
-        "realtime_factor": sim_time / trial_wall,
+        "trial_steps_per_s": steps / walls["trials"],
+        "trial_steps_per_s_serial": steps / walls["serial"],
+        "raw_steps_per_s": raw_steps / walls["raw"],
+        "raw_steps_per_s_serial": raw_steps / walls["raw_serial"],
+        "trials_per_s": len(specs) / walls["trials"],
+        "trials_per_s_serial": len(specs) / walls["serial"],
+        "realtime_factor": sim_time / walls["trials"],
     }
-
-
-def trial_rate(morph: Morphology, timestep: float, specs: list[TrialSpec]) -> tuple[float, float]:
-    """(steps/s, trials/s) of real trials in this process."""
-    runner = make_runner(morph, timestep, 1)
-    runner.run(specs[:1])
-    t0 = time.perf_counter()
-    outcomes = runner.run(specs)
-    wall = time.perf_counter() - t0
-    return sum(o.steps for o in outcomes) / wall, len(specs) / wall
 
 
 def run(
@@ -161,24 +170,25 @@ def run(
     for skill in BENCH_SKILLS:
         specs = bench_specs(morph, skill, trials)
         recordings = record(morph, timestep, specs)
-        serial_steps, serial_trials = trial_rate(morph, timestep, specs)
         rounds = [paired_rates(morph, timestep, specs, recordings, workers) for _ in range(ROUNDS)]
         med = {key: float(np.median([r[key] for r in rounds])) for key in rounds[0]}
         ratios = [r["trial_steps_per_s"] / r["raw_steps_per_s"] for r in rounds]
+        speedups = [r["trial_steps_per_s"] / r["trial_steps_per_s_serial"] for r in rounds]
+        raw_speedups = [r["raw_steps_per_s"] / r["raw_steps_per_s_serial"] for r in rounds]
         steps, raw = med["trial_steps_per_s"], med["raw_steps_per_s"]
-        trials_per_s, realtime = med["trials_per_s"], med["realtime_factor"]
-        ratio = float(np.median(ratios))
-        out["trials_per_s"][skill] = trials_per_s
+        out["trials_per_s"][skill] = med["trials_per_s"]
         out["skills"][skill] = {
-            "trial_steps_per_s_serial": serial_steps,
+            "trial_steps_per_s_serial": med["trial_steps_per_s_serial"],
             "trial_steps_per_s": steps,
             "raw_steps_per_s": raw,
-            "ratio": ratio,
+            "ratio": float(np.median(ratios)),
             "ratios": ratios,
-            "speedup": steps / serial_steps,
-            "trials_per_s_serial": serial_trials,
-            "trials_per_s": trials_per_s,
-            "realtime_factor": realtime,
+            "speedup": float(np.median(speedups)),
+            "speedups": speedups,
+            "raw_speedup": float(np.median(raw_speedups)),
+            "trials_per_s_serial": med["trials_per_s_serial"],
+            "trials_per_s": med["trials_per_s"],
+            "realtime_factor": med["realtime_factor"],
             "steps_per_trial": sum(r.steps for r in recordings) / trials,
         }
         total_trial_steps += steps

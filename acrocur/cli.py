@@ -402,6 +402,7 @@ def bench(workers, trials, morphology, as_json):
         click.echo(
             f"{skill:<10} trials {s['trial_steps_per_s']:>11,.0f} steps/s "
             f"(serial {s['trial_steps_per_s_serial']:,.0f}, {s['speedup']:.2f}×)  "
-            f"raw {s['raw_steps_per_s']:>11,.0f} steps/s  ratio {s['ratio']:.2f}  "
+            f"raw {s['raw_steps_per_s']:>11,.0f} steps/s ({s['raw_speedup']:.2f}×)  "
+            f"ratio {s['ratio']:.2f}  "
             f"{s['trials_per_s']:.1f} trials/s  {s['realtime_factor']:.0f}× real time"
         )

@@ -31,6 +31,7 @@ ACT_STIFFNESS, ACT_TARGET, ACT_DAMPING = "hip_stiffness", "hip_target", "hip_dam
 SENSOR_FOOT, SENSOR_LEG, SENSOR_BODY = "foot_contact", "leg_contact", "body_contact"
 SENSOR_FOOT_POS = "foot_pos"  # the foot's centre
 HEIGHT_SENSORS = "height_"  # prefix of the framepos sensors on the extremity sites
+STATE_POS, STATE_VEL = "qpos_", "qvel_"  # prefixes of the jointpos / jointvel sensors, by joint
 # Steps of sensor history MuJoCo keeps: the chunked stepper reads a chunk's events from it.
 HISTORY = 128
 # Sites on the figure's extremities; the highest point is the highest site plus its radius.
@@ -48,6 +49,10 @@ def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujo
     spec.option.timestep = timestep
     # Euler keeps the actuator PD explicit, so it equals a PD computed in Python step by step.
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    # Without the solver's warm start a step depends on (time, qpos, qvel, ctrl) alone, all of
+    # which the sensor history keeps: the chunked stepper takes any past step's state from it
+    # instead of stepping again (simulator.py). It costs ~3 % more solver work per step.
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
     spec.compiler.degree = False
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720
@@ -117,6 +122,7 @@ def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujo
 
     _add_pd_actuators(spec)
     _add_contact_sensors(spec)
+    _add_state_sensors(spec, [ROOT_X, ROOT_Z, ROOT_ROT, HIP] + ([ANKLE] if morph.ankle else []))
     spec.worldbody.add_camera(
         name="side",
         pos=[0, -6, 1.0],
@@ -196,3 +202,17 @@ def _add_contact_sensors(spec: mujoco.MjSpec) -> None:
         s.objtype = objtype
         s.objname = objname
         s.nsample = HISTORY
+
+
+def _add_state_sensors(spec: mujoco.MjSpec, joints: list[str]) -> None:
+    """Every joint's position and velocity, with ``HISTORY`` steps of history: with the time,
+    the whole state each step started from (the warm start is off), exact to the bit."""
+    for prefix, kind in (
+        (STATE_POS, mujoco.mjtSensor.mjSENS_JOINTPOS),
+        (STATE_VEL, mujoco.mjtSensor.mjSENS_JOINTVEL),
+    ):
+        for joint in joints:
+            s = spec.add_sensor(name=prefix + joint, type=kind)
+            s.objtype = mujoco.mjtObj.mjOBJ_JOINT
+            s.objname = joint
+            s.nsample = HISTORY

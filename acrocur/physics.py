@@ -7,12 +7,25 @@ Everything else reads the simulation through :class:`Physics` (``foot_contact()`
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from acrocur import model as names
+
+# A float64 sample's most significant byte, in memory: 0 for 0.0, not 0 for a contact flag 1.0.
+_HIGH_BYTE = 7 if sys.byteorder == "little" else 0
+_TO_FLAG = bytes([0] + [1] * 255)  # bytes.translate table: any non-zero byte becomes 1
+_BADQPOS, _BADQVEL, _BADQACC = (
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC,
+    )
+)
 
 
 @dataclass(frozen=True)
@@ -80,6 +93,8 @@ class Physics:
         # sensordata index of each site's z, and its history address
         self._height_z = np.array([m.sensor_adr[i] + 2 for i in height_ids])
         self._height_hist = [int(m.sensor_historyadr[i]) for i in height_ids]
+        self._sole_hist = (self._height_hist[3], self._height_hist[4])  # heel, toe
+        self._timestep = float(m.opt.timestep)
         self._foot_radius = float(m.geom_size[self._foot_geom, 0])
         # The three contact sensors' histories lie side by side, one block of (2 + 2n) each.
         n = names.HISTORY
@@ -87,6 +102,25 @@ class Physics:
         assert adrs[1] - adrs[0] == adrs[2] - adrs[1] == 2 + 2 * n, "contact sensors not adjacent"
         self._contact_block = adrs[0]
         self.history_size = names.HISTORY
+        # Live views of MjData's buffers, made once: making a view costs as much as reading it.
+        self._history = self.data.history
+        self._contact_values = self._history[adrs[0] : adrs[0] + 3 * (2 + 2 * n)].reshape(
+            3, 2 + 2 * n
+        )[:, 2 + n :]
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._warnings = self.data.warning.number
+        # history address and qpos / qvel index of every joint's state sensors
+        self._state_hist = []
+        for j in range(m.njnt):
+            joint = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+            self._state_hist.append(
+                (
+                    int(m.sensor_historyadr[sensor_id(names.STATE_POS + joint)]),
+                    int(m.jnt_qposadr[j]),
+                    int(m.sensor_historyadr[sensor_id(names.STATE_VEL + joint)]),
+                    int(m.jnt_dofadr[j]),
+                )
+            )
 
     # --- control -------------------------------------------------------------------------
     def set_pd(self, kp: float, theta: float, kd: float) -> None:
@@ -128,37 +162,80 @@ class Physics:
         values = h[adr + 2 + n : adr + 2 + n + n * dim].reshape(n, dim)
         return values[rows]
 
-    def recent_contacts(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(foot, leg, body) contact flags ``(k,)`` of the last k steps."""
-        adr = self._contact_block
+    def recent_contacts(self, k: int) -> tuple[bytes, bytes, bytes]:
+        """(foot, leg, body) contact flags of the last k steps, one byte a step (1: touching),
+        oldest first. Read as the samples' high bytes: far cheaper than numpy at this size."""
         n = self.history_size
-        block = self.data.history[adr : adr + 3 * (2 + 2 * n)].reshape(3, 2 + 2 * n)
-        cursor = int(block[0, 1])
-        first = cursor - k + 1
-        if first >= 0:  # no wrap-around: a slice, no copy
-            values = block[:, 2 + n + first : 2 + n + cursor + 1]
-        else:
-            values = block[:, 2 + n :][:, np.arange(first, cursor + 1) % n]
-        flags = values > 0
-        return flags[0], flags[1], flags[2]
+        cursor = int(self._history[self._contact_block + 1])  # index of the newest sample
+        first = cursor + 1 - k
+        values = self._contact_values
+        if first >= 0:  # no wrap-around
+            f = values[:, first : cursor + 1].tobytes()[_HIGH_BYTE::8].translate(_TO_FLAG)
+            return f[:k], f[k : 2 * k], f[2 * k :]
+        old, new = -first, cursor + 1  # samples before and after the ring's end
+        a = values[:, n + first :].tobytes()[_HIGH_BYTE::8].translate(_TO_FLAG)
+        b = values[:, :new].tobytes()[_HIGH_BYTE::8].translate(_TO_FLAG)
+        return (
+            a[:old] + b[:new],
+            a[old : 2 * old] + b[new : 2 * new],
+            a[2 * old :] + b[2 * new :],
+        )
 
-    def recent_foot_x(self, k: int) -> np.ndarray:
-        """``(k,)`` foot x over the last k steps."""
-        return self._recent(*self._hist["foot_pos"], k)[:, 0]
+    def warnings(self) -> bytes:
+        """MuJoCo's warning counters, as bytes to compare."""
+        return self._warnings.tobytes()
+
+    def bad_states(self) -> int:
+        """How often MuJoCo has found a NaN, infinite or huge qpos, qvel or qacc (and reset the
+        data) since the last reset."""
+        w = self._warnings
+        return w.item(_BADQPOS) + w.item(_BADQVEL) + w.item(_BADQACC)
+
+    def set_warnings(self, saved: bytes) -> None:
+        self._warnings[:] = np.frombuffer(saved, dtype=self._warnings.dtype)
+
+    def save(self) -> tuple[float, bytes, bytes, bytes]:
+        """(time, qpos, qvel, ctrl): the state the next step depends on (no warm start)."""
+        d = self.data
+        return d.time, self._qpos.tobytes(), self._qvel.tobytes(), d.ctrl.tobytes()
+
+    def restore(self, saved: tuple[float, bytes, bytes, bytes]) -> None:
+        d = self.data
+        d.time = saved[0]
+        self._qpos[:] = np.frombuffer(saved[1])
+        self._qvel[:] = np.frombuffer(saved[2])
+        d.ctrl[:] = np.frombuffer(saved[3])
+
+    def rewind(self, back: int, time: float) -> None:
+        """Set the state to the one the step ``back`` steps before the newest started from
+        (``back`` < history size), at ``time``: exact, from the state sensors' history."""
+        n, h = self.history_size, self._history
+        for pos_adr, q, vel_adr, v in self._state_hist:
+            i = (int(h[pos_adr + 1]) - back) % n
+            self._qpos[q] = h[pos_adr + 2 + n + i]
+            self._qvel[v] = h[vel_adr + 2 + n + i]
+        self.data.time = time
+
+    def foot_x_ago(self, back: int) -> float:
+        """m: the foot x sampled ``back`` steps before the newest sample (0: the newest)."""
+        h, n = self._history, self.history_size
+        adr = self._hist["foot_pos"][0]
+        i = (int(h.item(adr + 1)) - back) % n
+        return h.item(adr + 2 + n + 3 * i)
 
     def sole_clearance(self) -> tuple[float, float]:
         """(m, m/s): height of the foot's lowest point above z = 0, and its rate, from the
         heel and toe sites over the last two steps."""
-        h, n = self.data.history, self.history_size
+        h, n = self._history, self.history_size
         lowest, rate = math.inf, 0.0
-        for adr in (self._height_hist[3], self._height_hist[4]):
-            cursor = int(h[adr + 1])
+        for adr in self._sole_hist:
+            cursor = int(h.item(adr + 1))
             base = adr + 2 + n
-            z = h[base + 3 * cursor + 2]
+            z = h.item(base + 3 * cursor + 2)
             if z < lowest:
                 lowest = z
-                rate = (z - h[base + 3 * ((cursor - 1) % n) + 2]) / self.model.opt.timestep
-        return float(lowest - self._foot_radius), float(rate)
+                rate = (z - h.item(base + 3 * ((cursor - 1) % n) + 2)) / self._timestep
+        return lowest - self._foot_radius, rate
 
     def recent_heights(self, k: int) -> np.ndarray:
         """``(k,)`` highest point of the figure over the last k steps."""

@@ -62,7 +62,7 @@ class SerialRunner:
         pass
 
 
-TASKS_PER_WORKER = 8  # tasks a batch is cut into, per worker
+TASKS_PER_WORKER = 16  # tasks a batch is cut into, per worker
 
 _worker: TrialEvaluator | None = None
 

@@ -9,7 +9,8 @@ episode, bit for bit (``tests/test_simulator.py``). An *event* is one of
   (shorter gaps are contact flicker of a rocking foot, not a hop);
 - a **fall**: the leg touches the world, or the body does where the skill does not allow it;
 - **no landing**: ``max_stage_time`` seconds since the last action without a landing;
-- **divergence**: a non-finite state or MuJoCo warning.
+- **divergence**: MuJoCo finds a NaN, infinite or huge value (at that step), or a speed beyond
+  ``MAX_SPEED`` at a check every ``HEALTH_EVERY`` steps.
 
 Piece durations become whole physics steps, ``round(duration / timestep)``, so a schedule is
 exactly reproducible and a faster stepper can run the PD in C from boundary to boundary.
@@ -37,9 +38,12 @@ MAX_SPEED = 200.0  # m/s or rad/s in any coordinate: beyond it the simulation ha
 
 CHUNKED, REFERENCE = "chunked", "reference"
 LAND = "land"  # an event of the loop, not a reason an episode ends
-HEALTH_EVERY = 128  # steps between divergence checks (a chunk never crosses one)
+# Steps between divergence checks. A chunk never crosses one, so they are rare: each cuts a chunk.
+HEALTH_EVERY = 1024
 MIN_CHUNK = 8  # shortest chunk of the chunked stepper, steps
-TOUCHDOWN_SHARE = 0.4  # of the free-fall time to touchdown a flight chunk may run
+# Of the free-fall time to touchdown, the share a flight chunk runs: a chunk that runs past the
+# landing wastes its steps after it, one that stops short costs one more chunk.
+TOUCHDOWN_SHARE = 0.6
 
 # What ended an episode. "done": the controller asked for no further action.
 DONE, FALL_LEG, FALL_BODY, NO_LANDING, DIVERGED = (
@@ -164,31 +168,24 @@ class Simulator:
         return out
 
     def _healthy(self) -> bool:
-        """No coordinate beyond MAX_SPEED (a NaN fails the comparison too), and no warning of
-        MuJoCo's that a state went bad (it resets such a state itself)."""
-        d = self.physics.data
-        if not np.abs(d.qvel).max() < MAX_SPEED:
-            return False
-        return not d.warning.number[_BAD_STATE_WARNINGS].any()
+        """No coordinate beyond MAX_SPEED (a NaN fails the comparisons too)."""
+        return all(-MAX_SPEED < v < MAX_SPEED for v in self.physics._qvel.tolist())
 
 
-_BAD_STATE_WARNINGS = np.array(
-    [
-        int(mujoco.mjtWarning.mjWARN_BADQACC),
-        int(mujoco.mjtWarning.mjWARN_BADQVEL),
-        int(mujoco.mjtWarning.mjWARN_BADQPOS),
-    ]
-)
+def _either(a: bytes, b: bytes) -> bytes:
+    """Byte-wise OR of two flag strings of one length."""
+    return (int.from_bytes(a, "little") | int.from_bytes(b, "little")).to_bytes(len(a), "little")
 
 
 class Loop:
     """One episode's event state machine, fed step by step (reference) or chunk by chunk.
 
     The chunked stepper steps MuJoCo ``k`` steps in C, reads the steps' contact flags (and foot
-    position and heights) from the sensor history, and runs the same event logic over them;
-    chunks in which nothing can happen (all stance, or all flight) are accounted for at once.
-    Where a landing or a fall happens inside a chunk, the chunk is stepped again from its saved
-    start up to that step, so the episode is the reference's, step for step."""
+    position and heights) from the sensor history, and runs the same event logic over them,
+    run by run of contact and flight. Where a landing or a fall happens inside a chunk, the
+    steps after it ran on without it; the state goes back to the event step's, which the
+    state sensors' history holds exactly (there is no warm start, so (time, qpos, qvel) is the
+    whole state), and the episode is the reference's, step for step."""
 
     def __init__(self, sim: Simulator, controller: Controller, allow_body_contact, track_height):
         self.sim, self.controller = sim, controller
@@ -203,6 +200,7 @@ class Loop:
         self.peak = -math.inf
         self.emitted = 0
         self.finished = False
+        self.bad_states = self.ph.bad_states()  # MuJoCo's count of bad states so far
         self._begin(controller(None, 0), 0)
 
     # --- shared ----------------------------------------------------------------------------
@@ -285,58 +283,63 @@ class Loop:
         if self.step - self.stage_start > self.max_stage:
             return NO_LANDING
         if self.step % HEALTH_EVERY == 0 and not self.sim._healthy():
-            return DIVERGED
+            return DIVERGED  # too fast: it has gone astray, even if MuJoCo has not noticed
         return None
 
     # --- the reference: one step at a time -------------------------------------------------
     def run_reference(self) -> None:
-        m, d, ph = self.m, self.d, self.ph
-        sd = d.sensordata
-        i_foot, i_leg, i_body = ph.sensor_foot, ph.sensor_leg, ph.sensor_body
         while not self.finished:
-            self._apply_pieces()
-            mujoco.mj_step(m, d)
-            self.step += 1
-            event = self._observe(
-                sd[i_foot] > 0, sd[i_leg] > 0, sd[i_body] > 0, ph.foot_x, ph.highest_point
-            )
-            self._handle(event)
+            self._reference_step()
+
+    def _reference_step(self) -> None:
+        ph, sd = self.ph, self.d.sensordata
+        self._apply_pieces()
+        mujoco.mj_step(self.m, self.d)
+        self.step += 1
+        if ph.bad_states() != self.bad_states:
+            self._finish(DIVERGED)  # MuJoCo found a bad state in this step (and reset it)
+            return
+        event = self._observe(
+            sd[ph.sensor_foot] > 0,
+            sd[ph.sensor_leg] > 0,
+            sd[ph.sensor_body] > 0,
+            ph.foot_x,
+            ph.highest_point,
+        )
+        self._handle(event)
 
     # --- chunked: MuJoCo steps in C between events -----------------------------------------
     def run_chunked(self) -> None:
         m, d, ph = self.m, self.d, self.ph
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        saved = np.empty(mujoco.mj_stateSize(m, spec))
+        dt = self.sim.timestep
+        warnings = ph.warnings()
         while not self.finished:
             self._apply_pieces()
             k = self._chunk_length()
-            mujoco.mj_getState(m, d, saved, spec)
+            saved = ph.save()
             mujoco.mj_step(m, d, nstep=k)
-            foot, leg, body = ph.recent_contacts(k)
-            if self._fast_forward(k, foot, leg, body):
+            if ph.warnings() != warnings:
+                # MuJoCo warned in the chunk, perhaps of a bad state it reset (data, history
+                # and all): the chunk once more, one step at a time, as the reference steps it.
+                ph.restore(saved)
+                ph.set_warnings(warnings)
+                for _ in range(k):
+                    if not self.finished:
+                        self._reference_step()
+                warnings = ph.warnings()
                 continue
-            # Read the chunk's steps from the history; only an event needs the state of its
-            # step, and gets it by stepping again from the chunk's start.
-            start, foot_x, heights = self.step, None, None
-            for j in range(k):
-                self.step = start + j + 1
-                if foot_x is None and not (foot[j] or body[j]):
-                    foot_x = ph.recent_foot_x(k)
-                if heights is None and self.track_height and self.air:
-                    heights = ph.recent_heights(k)
-                event = self._observe(
-                    bool(foot[j]),
-                    bool(leg[j]),
-                    bool(body[j]),
-                    lambda j=j, xs=foot_x: float(xs[j]),
-                    lambda j=j, zs=heights: float(zs[j]),
-                )
-                if event is not None:
-                    if j + 1 < k:
-                        mujoco.mj_setState(m, d, saved, spec)
-                        mujoco.mj_step(m, d, nstep=j + 1)
-                    self._handle(event)
-                    break
+            end, event = self._scan(k, *ph.recent_contacts(k))
+            if event is None:
+                self._handle(self._limit())
+                continue
+            # The steps after the event ran on without it: the state goes back to the event
+            # step's, which the state sensors' history holds exactly.
+            if end + 1 < k:
+                t = saved[0]
+                for _ in range(end + 1):
+                    t += dt  # as MuJoCo advances its time, bit for bit
+                ph.rewind(k - end - 2, t)
+            self._handle(event)
 
     def _chunk_length(self) -> int:
         """Steps until the next piece boundary, time limit or health check, at most the
@@ -361,84 +364,54 @@ class Loop:
         t = (v + math.sqrt(v * v + 2 * g * h)) / g  # root of h + v·t − g·t²/2 = 0
         return max(MIN_CHUNK, int(TOUCHDOWN_SHARE * t / self.sim.timestep))
 
-    def _fast_forward(self, k: int, foot, leg, body) -> bool:
-        """Account for a chunk with no landing and no fall in it, all at once (the event logic
-        of :meth:`_observe`, vectorised); False if the chunk holds an event."""
-        # Byte searches: far cheaper than numpy reductions on arrays this small.
-        if b"\x01" in (leg if self.body_ok else leg | body).tobytes():
-            return False  # a fall
-        contact = foot | body
-        touching = contact.tobytes()
-        if self.air == 0 and b"\x00" not in touching:
-            pass  # stance throughout: nothing happens
-        elif b"\x01" not in touching:
-            self._fly(k)  # flight throughout
-        elif self.track_height:
-            return self._mixed(k, foot, contact)
-        else:
-            return self._runs(k, foot.tobytes(), touching)
-        self.step += k
-        self._handle(self._limit())
-        return True
+    def _scan(self, k: int, foot: bytes, leg: bytes, body: bytes) -> tuple[int, str | None]:
+        """The event logic of :meth:`_observe` over a chunk's contact flags, walked run by run
+        of contact and of flight with byte searches (a chunk holds only a few runs).
 
-    def _runs(self, k: int, foot: bytes, touching: bytes) -> bool:
-        """:meth:`_mixed` without height tracking, walking the chunk's runs of contact and of
-        flight with byte searches (there are only a few runs in a chunk)."""
-        air, pos, takeoff = self.air, 0, -1
-        if air == 0 and touching[0] == 0:
+        Accounts for the chunk's steps up to its first event and returns (its index in the
+        chunk, the event), with ``self.step`` counting that step; (k − 1, None) if there is
+        none. A landing is returned before :meth:`_handle` sees it, as by :meth:`_observe`."""
+        fall = leg.find(b"\x01")
+        if not self.body_ok:
+            at = body.find(b"\x01")
+            if at >= 0 and (fall < 0 or at < fall):
+                fall = at
+        quiet = fall if fall >= 0 else k  # steps before the fall
+        touching = _either(foot, body) if b"\x01" in body else foot
+        air0, air, pos, takeoff, land = self.air, self.air, 0, -1, -1
+        if air == 0 and quiet and touching[0] == 0:
             takeoff = 0
-        while pos < k:
-            hit = touching.find(b"\x01", pos)  # next step in contact
+        while pos < quiet:
+            hit = touching.find(b"\x01", pos, quiet)  # the next step in contact
             if hit < 0:
-                air += k - pos
+                air += quiet - pos
                 break
             air += hit - pos
             if air >= self.min_flight and foot[hit]:
-                return False  # a landing
+                land = hit
+                break
             air = 0
-            pos = touching.find(b"\x00", hit)  # next step in flight: a take-off
+            pos = touching.find(b"\x00", hit, quiet)  # the next take-off
             if pos < 0:
                 break
             takeoff = pos
+        if land >= 0:
+            end, event = land, LAND
+        elif fall >= 0:
+            end, event = fall, FALL_LEG if leg[fall] else FALL_BODY
+        else:
+            end, event = k - 1, None
         if takeoff >= 0:
             self.takeoff_step = self.step + takeoff + 1
-            self.takeoff_foot_x = float(self.ph.recent_foot_x(k)[takeoff])
-        self.air = air
-        self.step += k
-        self._handle(self._limit())
-        return True
-
-    def _fly(self, k: int) -> None:
-        if self.track_height:
-            heights = self.ph.recent_heights(k)
-            airborne = heights if self.air else heights[1:]
-            if airborne.size:
-                self.peak = max(self.peak, float(airborne.max()))
-        if self.air == 0:
-            self.takeoff_step = self.step + 1
-            self.takeoff_foot_x = float(self.ph.recent_foot_x(k)[0])
-        self.air += k
-
-    def _mixed(self, k: int, foot, contact) -> bool:
-        steps = np.arange(k)
-        last_contact = np.maximum.accumulate(np.where(contact, steps, -1))
-        # consecutive steps without contact up to and including each step
-        air_after = np.where(last_contact < 0, self.air + steps + 1, steps - last_contact)
-        air_before = np.empty(k, dtype=np.int64)
-        air_before[0] = self.air
-        air_before[1:] = air_after[:-1]
-        if (foot & (air_before >= self.min_flight)).any():
-            return False  # a landing
-        if self.track_height:
-            airborne = air_before > 0
+            self.takeoff_foot_x = self.ph.foot_x_ago(k - 1 - takeoff)
+        if self.track_height and event != FALL_LEG and event != FALL_BODY:
+            # airborne steps: those after a step without contact (or after a flight, at the
+            # chunk's start), through the landing
+            before = (b"\x00" if air0 else b"\x01") + touching[:end]
+            airborne = np.frombuffer(before, dtype=np.uint8) == 0
             if airborne.any():
-                self.peak = max(self.peak, float(self.ph.recent_heights(k)[airborne].max()))
-        takeoffs = np.flatnonzero(~contact & (air_before == 0))
-        if takeoffs.size:
-            j = int(takeoffs[-1])
-            self.takeoff_step = self.step + j + 1
-            self.takeoff_foot_x = float(self.ph.recent_foot_x(k)[j])
-        self.air = int(air_after[-1])
-        self.step += k
-        self._handle(self._limit())
-        return True
+                heights = self.ph.recent_heights(k)[: end + 1]
+                self.peak = max(self.peak, float(heights[airborne].max()))
+        self.air = air
+        self.step += end + 1
+        return end, event

@@ -3,7 +3,8 @@
 in one process, interleaved: where the time of a trial goes.
 
 Prints µs per physics step for each, the Python share of the chunked stepper and how many
-steps it stepped twice. Ratios within one run are what to compare: the machine is noisy.
+steps it stepped in vain (past an event, then taken back). Ratios within one run are what to
+compare: the machine is noisy.
 
 Example:
   .venv/bin/python scripts/bench_steppers.py --trials 64 --rounds 3

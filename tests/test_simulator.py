@@ -6,7 +6,7 @@ import pytest
 
 from acrocur import model
 from acrocur.action import Action, Piece
-from acrocur.simulator import DONE, FALL_BODY, NO_LANDING, Simulator
+from acrocur.simulator import DIVERGED, DONE, FALL_BODY, NO_LANDING, Simulator
 from acrocur.skills import make_skill
 
 
@@ -63,22 +63,30 @@ def test_the_actuator_pd_follows_a_pd_computed_in_python(c1):
     np.testing.assert_allclose(fast.qpos, ref.qpos, atol=1e-9)
 
 
-@pytest.mark.parametrize("track_height", [False, True])
-def test_the_chunked_stepper_gives_the_reference_episode_bit_for_bit(sim, c1, track_height):
-    """MuJoCo stepping in C between events against the plain one-step loop, on 40 random
-    hop actions around the seed (falls, stumbles and clean hops among them)."""
+@pytest.mark.parametrize(
+    ("track_height", "body_contact"), [(False, False), (True, False), (True, True)]
+)
+def test_the_chunked_stepper_gives_the_reference_episode_bit_for_bit(
+    sim, c1, track_height, body_contact
+):
+    """MuJoCo stepping in C between events, with states taken back from the sensor history,
+    against the plain one-step loop, on 40 random hop actions around the seed (falls,
+    stumbles and clean hops among them); with the body allowed to touch, as in a roll."""
     hop = make_skill("hop", c1)
     x0 = hop.space.to_unit(hop.seed_action())
     rng = np.random.default_rng(42)
     reasons = set()
     for _ in range(40):
         action = hop.space.from_unit(np.clip(x0 + rng.normal(0, 0.08, x0.shape), 0, 1))
-        ref = _run(sim, action, n=12, track_height=track_height, stepper="reference")
-        fast = _run(sim, action, n=12, track_height=track_height, stepper="chunked")
-        assert (fast.reason, fast.steps) == (ref.reason, ref.steps)
+        kw = dict(n=12, track_height=track_height, allow_body_contact=lambda k: body_contact)
+        ref = _run(sim, action, stepper="reference", **kw)
+        fast = _run(sim, action, stepper="chunked", **kw)
+        assert (fast.reason, fast.steps, fast.time) == (ref.reason, ref.steps, ref.time)
         assert fast.landings == ref.landings  # states, take-offs and peaks, exactly
+        assert (fast.end, fast.controls) == (ref.end, ref.controls)
         reasons.add(ref.reason)
-    assert {DONE, FALL_BODY} <= reasons  # both kinds of ending were exercised
+    # both kinds of ending were exercised (with body contact allowed, no fall of the body)
+    assert DONE in reasons and (FALL_BODY in reasons) != body_contact
 
 
 def test_a_timeout_and_a_fall_end_at_the_same_step_in_both_steppers(sim):
@@ -88,3 +96,22 @@ def test_a_timeout_and_a_fall_end_at_the_same_step_in_both_steppers(sim):
         fast = _run(sim, action, stepper="chunked")
         assert (fast.reason, fast.steps, fast.landings) == (ref.reason, ref.steps, ref.landings)
         np.testing.assert_array_equal(sim.physics.data.qpos, ref_qpos)
+
+
+@pytest.mark.parametrize("speed", [1e11, math.nan])
+def test_a_bad_state_is_a_divergence_at_the_step_mujoco_finds_it_in_both_steppers(sim, speed):
+    q, v = sim.rest_state()
+    v = v.copy()
+    v[-1] = speed  # the hip spinning impossibly fast
+    episodes = []
+    for stepper in ("reference", "chunked"):
+        sim.reset(q, v)
+        episodes.append(
+            sim.run(
+                lambda landing, k: Action((Piece(0.0, 0.0, 300.0),)) if k < 1 else None,
+                stepper=stepper,
+            )
+        )
+    ref, fast = episodes
+    assert ref.reason == DIVERGED and ref.steps == 1
+    assert (fast.reason, fast.steps, fast.end) == (ref.reason, ref.steps, ref.end)
