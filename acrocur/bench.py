@@ -1,17 +1,22 @@
 """Throughput on this machine: acrocur's trials against MuJoCo's own stepping of the same physics.
 
-1. A fixed set of real trials per skill (the skill's seed action and mutations of it: hops,
-   stumbles and falls, as the explore phase sees them) is run through the runner, on one
-   worker and on all: physics steps per second inside real trials, trials per second, and the
-   real-time factor (simulated seconds per wall second, summed over workers).
-2. The very same physics, raw: each trial's recorded control changes replayed as bare
-   ``mj_step(m, d, nstep=k)`` calls from the same start, nothing else (no events, no logging),
-   one process per worker, and in one process.
-3. Their ratio: how close acrocur comes to what MuJoCo allows on these cores; and how much
-   all workers gain over one, for the trials and for the raw stepping.
+A fixed set of real trials per skill (the skill's seed action and mutations of it: hops,
+stumbles and falls, as the explore phase sees them) is measured three ways:
 
-All of it is measured in turns of ``BLOCK`` trials, so that every rate compared sees the same
-moments of a shared, noisy machine, in ``ROUNDS`` rounds for medians.
+1. **Trials against raw stepping, trial by trial.** Every worker process (one per core, all
+   busy at once) runs a real trial, then the very same physics raw: the trial's recorded
+   control changes replayed as bare ``mj_step(m, d, nstep=k)`` calls from the same start,
+   nothing else (no events, no logging). Pairing each trial with its own raw replay, in the
+   same process a moment later, keeps the shared machine's noise (±10 % from one second to
+   the next) out of their ratio: physics steps per second inside real trials over raw steps
+   per second, with all workers.
+2. **One worker against all**, through the runner a run uses, in turns of ``BLOCK`` trials
+   (first on one worker, then on all): the speed-up, and the raw stepping's own speed-up on
+   these cores (``mj_step`` in one process, then in one per worker), for comparison.
+3. **Trials per second and the real-time factor** (simulated seconds per wall second) of the
+   runner with all workers.
+
+Each is measured in ``ROUNDS`` rounds; the figures are the rounds' medians.
 """
 
 from __future__ import annotations
@@ -25,15 +30,15 @@ import mujoco
 import numpy as np
 
 from acrocur.morphology import Morphology
-from acrocur.runner import make_runner
+from acrocur.runner import TrialEvaluator, make_runner
 from acrocur.simulator import Simulator
 from acrocur.skills import make_skill
 from acrocur.trial import TrialSpec
 
 BENCH_SKILLS = ("hop",)
 MUTATION = 0.05  # unit-cube step of the benchmark's mutations of the seed action
-ROUNDS = 3  # measurements of the pair, for medians
-BLOCK = 16  # trials per block: trials and raw stepping alternate block by block
+ROUNDS = 3  # rounds of each measurement, for medians
+BLOCK = 16  # trials per turn of one worker against all
 
 
 @dataclass(frozen=True)
@@ -73,84 +78,107 @@ def record(morph: Morphology, timestep: float, specs: list[TrialSpec]) -> list[R
     ]
 
 
+def _replay_raw(sim: Simulator, rec: Recording) -> None:
+    """Bare stepping through one recording: reset to its start, then ``mj_step`` in C from one
+    control change to the next."""
+    m, d, ph = sim.model, sim.physics.data, sim.physics
+    mujoco.mj_resetData(m, d)
+    d.qpos[:] = rec.qpos
+    d.qvel[:] = rec.qvel
+    mujoco.mj_forward(m, d)
+    marks = [c[0] for c in rec.controls[1:]] + [rec.steps]
+    for (start, kp, theta, kd), end in zip(rec.controls, marks, strict=True):
+        ph.set_pd(kp, theta, kd)
+        if end > start:
+            mujoco.mj_step(m, d, nstep=end - start)
+
+
+# Each worker process of the bench: an evaluator recording its trials, a simulator for the raw.
+_evaluator: TrialEvaluator | None = None
 _raw_sim: Simulator | None = None
 
 
-def _init_raw(morph: Morphology, timestep: float) -> None:
-    global _raw_sim
+def _init_worker(morph: Morphology, timestep: float) -> None:
+    global _evaluator, _raw_sim
+    _evaluator = TrialEvaluator(morph, timestep)
+    _evaluator.sim.recorder = []
     _raw_sim = Simulator(morph, timestep=timestep)
 
 
-def _replay_raw(recordings: list[Recording]) -> tuple[int, float]:
-    """(steps, seconds) of bare stepping through the recordings."""
-    sim = _raw_sim
-    m, d, ph = sim.model, sim.physics.data, sim.physics
-    steps, t0 = 0, time.perf_counter()
+def _paired(spec: TrialSpec) -> tuple[int, float, float, int]:
+    """One real trial, then its physics raw: (steps, trial s, raw s, this process's pid)."""
+    t0 = time.perf_counter()
+    outcome = _evaluator.evaluate(spec)
+    t1 = time.perf_counter()
+    (qpos, qvel), ep = _evaluator.sim.recorder.pop()
+    rec = Recording(tuple(qpos), tuple(qvel), tuple(ep.controls), ep.steps)
+    t2 = time.perf_counter()
+    _replay_raw(_raw_sim, rec)
+    t3 = time.perf_counter()
+    return outcome.steps, t1 - t0, t3 - t2, os.getpid()
+
+
+def _raw_block(recordings: list[Recording]) -> int:
     for rec in recordings:
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = rec.qpos
-        d.qvel[:] = rec.qvel
-        mujoco.mj_forward(m, d)
-        marks = [c[0] for c in rec.controls[1:]] + [rec.steps]
-        for (start, kp, theta, kd), end in zip(rec.controls, marks, strict=True):
-            ph.set_pd(kp, theta, kd)
-            if end > start:
-                mujoco.mj_step(m, d, nstep=end - start)
-        steps += rec.steps
-    return steps, time.perf_counter() - t0
+        _replay_raw(_raw_sim, rec)
+    return sum(r.steps for r in recordings)
 
 
-def paired_rates(
+def paired_ratio(pool: ProcessPoolExecutor, specs: list[TrialSpec]) -> dict[str, float]:
+    """Steps/s inside real trials and of their raw replays, each summed over the workers."""
+    per_worker: dict[int, list[float]] = {}
+    for steps, trial_s, raw_s, pid in pool.map(_paired, specs):
+        acc = per_worker.setdefault(pid, [0, 0.0, 0.0])
+        acc[0] += steps
+        acc[1] += trial_s
+        acc[2] += raw_s
+    trial = sum(n / t for n, t, _ in per_worker.values())
+    raw = sum(n / r for n, _, r in per_worker.values())
+    return {"trial_steps_per_s": trial, "raw_steps_per_s": raw, "ratio": trial / raw}
+
+
+def runner_rates(
     morph: Morphology,
     timestep: float,
     specs: list[TrialSpec],
     recordings: list[Recording],
+    pool: ProcessPoolExecutor,
     workers: int,
 ) -> dict[str, float]:
-    """Real trials with all workers, the same trials on one worker, and the raw stepping of the
-    same physics, measured in turns of ``BLOCK`` trials so that all three see the same moments
-    of a noisy machine. Pools hand out small tasks, so the trials and the raw stepping balance
-    their load alike."""
+    """The runner on one worker and on all, and the raw stepping in one process and in the
+    pool, in turns of ``BLOCK`` trials."""
     serial = make_runner(morph, timestep, 1)
     runner = make_runner(morph, timestep, workers)
-    pool = ProcessPoolExecutor(workers, initializer=_init_raw, initargs=(morph, timestep))
-    walls = {"serial": 0.0, "trials": 0.0, "raw": 0.0, "raw_serial": 0.0}
-    _init_raw(morph, timestep)
-    steps = sim_time = raw_steps = 0
+    walls = {"serial": 0.0, "all": 0.0, "raw_serial": 0.0, "raw_all": 0.0}
+    steps = sim_time = 0
     try:
         serial.run(specs[:1])  # warm up: start the workers, settle rest states
         runner.run(specs[: max(1, workers)])
-        list(pool.map(_replay_raw, [[r] for r in recordings[:workers]]))
         for i in range(0, len(specs), BLOCK):
-            block = specs[i : i + BLOCK]
+            block, recs = specs[i : i + BLOCK], recordings[i : i + BLOCK]
             t0 = time.perf_counter()
             serial.run(block)
             t1 = time.perf_counter()
             outcomes = runner.run(block)
             t2 = time.perf_counter()
-            done = list(pool.map(_replay_raw, [[r] for r in recordings[i : i + BLOCK]]))
+            _raw_block(recs)
             t3 = time.perf_counter()
-            _replay_raw(recordings[i : i + BLOCK])
+            list(pool.map(_raw_block, [[r] for r in recs]))
             t4 = time.perf_counter()
-            walls["serial"] += t1 - t0
-            walls["trials"] += t2 - t1
-            walls["raw"] += t3 - t2
-            walls["raw_serial"] += t4 - t3
+            for key, wall in zip(walls, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
+                walls[key] += wall
             steps += sum(o.steps for o in outcomes)
             sim_time += sum(o.sim_time for o in outcomes)
-            raw_steps += sum(n for n, _ in done)
     finally:
         serial.close()
         runner.close()
-        pool.shutdown()
     return {
-        "trial_steps_per_s": steps / walls["trials"],
-        "trial_steps_per_s_serial": steps / walls["serial"],
-        "raw_steps_per_s": raw_steps / walls["raw"],
-        "raw_steps_per_s_serial": raw_steps / walls["raw_serial"],
-        "trials_per_s": len(specs) / walls["trials"],
+        "speedup": walls["serial"] / walls["all"],
+        "raw_speedup": walls["raw_serial"] / walls["raw_all"],
+        "trials_per_s": len(specs) / walls["all"],
         "trials_per_s_serial": len(specs) / walls["serial"],
-        "realtime_factor": sim_time / walls["trials"],
+        "trial_steps_per_s_serial": steps / walls["serial"],
+        "realtime_factor": sim_time / walls["all"],
     }
 
 
@@ -166,38 +194,37 @@ def run(
         "trials_per_s": {},
         "skills": {},
     }
-    total_trial_steps = total_raw = 0.0
-    for skill in BENCH_SKILLS:
-        specs = bench_specs(morph, skill, trials)
-        recordings = record(morph, timestep, specs)
-        rounds = [paired_rates(morph, timestep, specs, recordings, workers) for _ in range(ROUNDS)]
-        med = {key: float(np.median([r[key] for r in rounds])) for key in rounds[0]}
-        ratios = [r["trial_steps_per_s"] / r["raw_steps_per_s"] for r in rounds]
-        speedups = [r["trial_steps_per_s"] / r["trial_steps_per_s_serial"] for r in rounds]
-        raw_speedups = [r["raw_steps_per_s"] / r["raw_steps_per_s_serial"] for r in rounds]
-        steps, raw = med["trial_steps_per_s"], med["raw_steps_per_s"]
-        out["trials_per_s"][skill] = med["trials_per_s"]
-        out["skills"][skill] = {
-            "trial_steps_per_s_serial": med["trial_steps_per_s_serial"],
-            "trial_steps_per_s": steps,
-            "raw_steps_per_s": raw,
-            "ratio": float(np.median(ratios)),
-            "ratios": ratios,
-            "speedup": float(np.median(speedups)),
-            "speedups": speedups,
-            "raw_speedup": float(np.median(raw_speedups)),
-            "trials_per_s_serial": med["trials_per_s_serial"],
-            "trials_per_s": med["trials_per_s"],
-            "realtime_factor": med["realtime_factor"],
-            "steps_per_trial": sum(r.steps for r in recordings) / trials,
-        }
-        total_trial_steps += steps
-        total_raw += raw
+    pool = ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(morph, timestep))
+    _init_worker(morph, timestep)  # this process's raw stepping, for the serial turns
+    try:
+        for skill in BENCH_SKILLS:
+            specs = bench_specs(morph, skill, trials)
+            recordings = record(morph, timestep, specs)
+            list(pool.map(_paired, specs[: 2 * workers]))  # warm up
+            rounds = []
+            for _ in range(ROUNDS):
+                rounds.append(
+                    {
+                        **paired_ratio(pool, specs),
+                        **runner_rates(morph, timestep, specs, recordings, pool, workers),
+                    }
+                )
+            med = {key: float(np.median([r[key] for r in rounds])) for key in rounds[0]}
+            out["trials_per_s"][skill] = med["trials_per_s"]
+            out["skills"][skill] = {
+                **med,
+                "ratios": [r["ratio"] for r in rounds],
+                "speedups": [r["speedup"] for r in rounds],
+                "steps_per_trial": sum(r.steps for r in recordings) / trials,
+            }
+    finally:
+        pool.shutdown()
+    skills = out["skills"].values()
     first = out["skills"][BENCH_SKILLS[0]]
     out.update(
-        raw_steps_per_s=total_raw / len(BENCH_SKILLS),
-        trial_steps_per_s=total_trial_steps / len(BENCH_SKILLS),
-        ratio=float(np.median([s["ratio"] for s in out["skills"].values()])),
+        raw_steps_per_s=float(np.mean([s["raw_steps_per_s"] for s in skills])),
+        trial_steps_per_s=float(np.mean([s["trial_steps_per_s"] for s in skills])),
+        ratio=float(np.median([s["ratio"] for s in skills])),
         speedup=first["speedup"],
         realtime_factor=first["realtime_factor"],
     )

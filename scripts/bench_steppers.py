@@ -33,7 +33,7 @@ def main() -> None:
     morph = morphology.resolve(args.morphology)
     specs = bench.bench_specs(morph, "hop", args.trials)
     recordings = bench.record(morph, DEFAULT_TIMESTEP, specs)
-    bench._init_raw(morph, DEFAULT_TIMESTEP)
+    raw_sim = Simulator(morph, timestep=DEFAULT_TIMESTEP)
     sim = Simulator(morph, timestep=DEFAULT_TIMESTEP)
     hops = make_skill("hop", morph)
     stepped = [0.0, 0]
@@ -61,8 +61,10 @@ def main() -> None:
                 (wall - stepped[0]) / steps * 1e6,
                 stepped[1] / steps,
             )
-        raw_steps, raw_wall = bench._replay_raw(recordings)
-        raw = raw_wall / raw_steps * 1e6
+        t0 = time.perf_counter()
+        for rec in recordings:
+            bench._replay_raw(raw_sim, rec)
+        raw = (time.perf_counter() - t0) / sum(r.steps for r in recordings) * 1e6
         ref, chunked = line["reference"], line["chunked"]
         print(
             f"round {r + 1}: raw {raw:.2f} µs/step | reference {ref[0]:.2f} "

@@ -35,8 +35,8 @@ def test_the_raw_replay_steps_exactly_the_trials_physics(c1):
     sim.recorder = []
     for spec in specs:
         make_skill("hop", c1).run_trial(sim, spec)
-    bench._init_raw(c1, 0.0005)
+    raw = Simulator(c1, timestep=0.0005)
     for rec, (_, ep) in zip(recordings, sim.recorder, strict=True):
-        steps, _ = bench._replay_raw([rec])
-        assert steps == ep.steps
-        assert tuple(bench._raw_sim.physics.data.qpos) == ep.end.qpos
+        bench._replay_raw(raw, rec)
+        assert rec.steps == ep.steps
+        assert tuple(raw.physics.data.qpos) == ep.end.qpos
