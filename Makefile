@@ -5,9 +5,13 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 RUN ?= runs/demo
 
-.PHONY: install learn test lint clean
+.PHONY: install system learn test lint clean
 
-install: $(STAMP)
+install: system $(STAMP)
+
+# EGL and Mesa for MuJoCo's offscreen renderer (videos); apt-installs what is missing.
+system:
+	scripts/install_system_packages.sh
 
 # Re-installs only when the project's dependencies change; safe to run again and again.
 $(STAMP): pyproject.toml

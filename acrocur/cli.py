@@ -25,6 +25,7 @@ from acrocur.run_folder import RunError
 from acrocur.runner import RunnerError
 from acrocur.skill_model import ModelError
 from acrocur.skills import UnknownSkill
+from acrocur.skills.base import describe
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 # Library errors a user can fix; each becomes "Error: <message>" and exit code 1.
@@ -150,6 +151,40 @@ def learn(run, morphology, trials, skills, workers, seed, timestep, backend, add
     click.echo(report_mod.format_table(report_mod.build(run)))
 
 
+def _picture_options(f):
+    f = click.option(
+        "--video",
+        type=click.Path(dir_okay=False, path_type=Path),
+        help="Render the motion to this MP4 file, at real time.",
+    )(f)
+    return click.option(
+        "--strobe",
+        type=click.Path(dir_okay=False, path_type=Path),
+        help="Draw a strobe picture of the motion to this PNG file.",
+    )(f)
+
+
+def _check_picture_paths(*paths: Path | None) -> None:
+    """Refuse an output file that cannot be written before anything is simulated."""
+    for path, suffix in zip(paths, (".png", ".mp4"), strict=True):
+        if path is None:
+            continue
+        if path.suffix.lower() != suffix:
+            raise click.ClickException(f"{path}: the file name must end in {suffix}")
+        if not path.parent.is_dir():
+            raise click.ClickException(f"{path}: folder {path.parent} does not exist")
+
+
+def _pictures(morph, motion, strobe: Path | None, video: Path | None, title: str, err: bool):
+    """Draw and render the motion; say where, on stderr when stdout carries JSON."""
+    from acrocur import render
+
+    if strobe is not None:
+        click.echo(f"strobe picture: {render.strobe(strobe, morph, motion, title=title)}", err=err)
+    if video is not None:
+        click.echo(f"video: {render.video(video, morph, motion)}", err=err)
+
+
 @cli.command(context_settings=CONTEXT)
 @run_argument
 @click.argument("skill")
@@ -157,54 +192,138 @@ def learn(run, morphology, trials, skills, workers, seed, timestep, backend, add
 @click.option("--length", type=float, help="Length αl, m.")
 @click.option("--height", type=float, help="Height αh, m.")
 @click.option("--simulate", is_flag=True, help="Run the action from rest and report the outcome.")
+@_picture_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
-def query(run, skill, speed, length, height, simulate, as_json):
+def query(run, skill, speed, length, height, simulate, strobe, video, as_json):
     """Ask RUN's SKILL model for the action achieving the given parameters.
 
     \b
     Example:
       acrocur query runs/c1 hop --speed 1.2 --simulate --json
+      acrocur query runs/c1 hop --speed 1.2 --simulate --strobe hop.png --video hop.mp4
     """
     request = {
         k: v for k, v in (("speed", speed), ("length", length), ("height", height)) if v is not None
     }
-    answer = learning.query(run, skill, request, simulate=simulate)
+    if (strobe or video) and not simulate:
+        raise click.ClickException("--strobe and --video show a simulated motion: add --simulate")
+    _check_picture_paths(strobe, video)
+    motion: list | None = [] if (strobe or video) else None
+    answer = learning.query(run, skill, request, simulate=simulate, motion=motion)
     if as_json:
         _emit_json(answer)
-        return
-    rng = next(iter(answer["range"].values()))
-    click.echo(
-        f"{skill} {request}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified range {rng}"
-    )
-    for i, p in enumerate(answer["action"]):
+    else:
+        rng = next(iter(answer["range"].values()))
         click.echo(
-            f"  piece {i}: duration {p['duration']:.4f} s  theta {p['theta']:+.4f} rad  "
-            f"kp {p['kp']:.1f} N·m/rad"
+            f"{skill} {request}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified range "
+            f"{rng}"
         )
-    if simulate:
+        for i, p in enumerate(answer["action"]):
+            click.echo(
+                f"  piece {i}: duration {p['duration']:.4f} s  theta {p['theta']:+.4f} rad  "
+                f"kp {p['kp']:.1f} N·m/rad"
+            )
+        if simulate:
+            o = answer["outcome"]
+            got = ", ".join(f"{k} {o[k]:.3f}" for k in request if k in o)
+            click.echo(
+                f"  outcome: {'success' if o['success'] else 'FAILED: ' + str(o['failure'])}"
+                f"{'; ' + got if got else ''}"
+            )
+    if motion:
+        _, morph = learning.open_run(run)
+        asked = describe(request, request)
         o = answer["outcome"]
-        got = ", ".join(f"{k} {o[k]:.3f}" for k in request if k in o)
-        click.echo(
-            f"  outcome: {'success' if o['success'] else 'FAILED: ' + str(o['failure'])}"
-            f"{'; ' + got if got else ''}"
+        got = describe(o, request)
+        title = f"{skill} query ({asked}): {'success' if o['success'] else o['failure']}"
+        title += f", achieved {got}" if got else ""
+        _pictures(morph, motion[0], strobe, video, title, err=as_json)
+
+
+@cli.command(context_settings=CONTEXT)
+@run_argument
+@click.argument("trial_id", type=int)
+@click.option(
+    "--body",
+    metavar="NAME|FILE",
+    help="Replay on this body instead of the run's body file as it is now.",
+)
+@click.option(
+    "--stored-body",
+    is_flag=True,
+    help="Replay on the body values stored in RUN/run.toml (not the body file).",
+)
+@_picture_options
+@click.option("--json", "as_json", is_flag=True, help="Print the stored and replayed outcome.")
+def replay(run, trial_id, body, stored_body, strobe, video, as_json):
+    """Simulate trial TRIAL_ID of RUN again from its row alone and check that the outcome is
+    the logged one, bit for bit; exit 1 with the first difference if it is not.
+
+    \b
+    Example:
+      acrocur replay runs/c1 1234
+      acrocur replay runs/c1 1234 --json --strobe trial.png --video trial.mp4
+    """
+    from acrocur import replay as replay_mod
+
+    _check_picture_paths(strobe, video)
+    r = replay_mod.replay(
+        run, trial_id, body=body, stored_body=stored_body, record=bool(strobe or video)
+    )
+    if as_json:
+        _emit_json(
+            {
+                "trial_id": trial_id,
+                "skill": r.spec.skill,
+                "phase": r.spec.phase,
+                "identical": r.difference is None,
+                "difference": r.difference,
+                "stored": replay_mod.outcome_dict(r.stored),
+                "replayed": replay_mod.outcome_dict(r.replayed),
+            }
         )
+    if r.difference is not None:
+        raise click.ClickException(f"trial {trial_id} does not replay: {r.difference}")
+    o = r.replayed
+    got = describe(o.achieved, learning.skill_class(r.spec.skill).task_params)
+    summary = "success" if o.success else f"failed: {o.failure}"
+    if not as_json:
+        click.echo(
+            f"trial {trial_id} ({r.spec.skill}, {r.spec.phase}) replays exactly: {summary}"
+            f"{', ' + got if got else ''}; {len(o.landings)} landings, {o.sim_time:.2f} s"
+        )
+    if r.motion is not None:
+        title = f"{r.spec.skill} trial {trial_id} ({r.spec.phase}): {summary}"
+        title += f", {got}" if got else ""
+        _pictures(r.morph, r.motion, strobe, video, title, err=as_json)
 
 
 @cli.command(context_settings=CONTEXT)
 @run_argument
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
-def report(run, as_json):
+@click.option(
+    "--plots",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Also write the run's plots (coverage, success rate, trials/s) as PNG files here.",
+)
+def report(run, as_json, plots):
     """Per skill: trials, successes, verified range against the paper's, reliability.
 
     \b
     Example:
       acrocur report runs/c1 --json
+      acrocur report runs/c1 --plots runs/c1/plots
     """
     doc = report_mod.build(run)
     if as_json:
         _emit_json(doc)
     else:
         click.echo(report_mod.format_table(doc))
+    if plots is not None:
+        from acrocur.plots import write_plots
+
+        for path in write_plots(run, plots):
+            click.echo(f"plot: {path}", err=as_json)
 
 
 @cli.command(context_settings=CONTEXT)

@@ -18,6 +18,7 @@ import os
 import re
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import duckdb
 import pyarrow as pa
@@ -217,6 +218,69 @@ def _quote(s: str) -> str:
     return "'" + s.replace("'", "''") + "'"
 
 
+def _landing_from_row(r: dict[str, Any]) -> LandingRecord:
+    state = FigureState(
+        time=r["time"],
+        qpos=tuple(r["qpos"]),
+        qvel=tuple(r["qvel"]),
+        com_x=r["com_x"],
+        com_z=r["com_z"],
+        com_vx=r["com_vx"],
+        com_vz=r["com_vz"],
+        foot_x=r["foot_x"],
+        pitch=r["pitch"],
+        hip=r["hip"],
+    )
+    return LandingRecord(
+        r["landing"], state, r["takeoff_time"], r["takeoff_foot_x"], r["peak_height"]
+    )
+
+
+def _trial_from_row(
+    r: dict[str, Any], skill: str, landings: list[LandingRecord]
+) -> tuple[TrialSpec, TrialOutcome]:
+    spec = TrialSpec(
+        trial_id=r["trial_id"],
+        skill=skill,
+        phase=r["phase"],
+        action=Action.from_list(r["action"]),
+        batch=r["batch"],
+        init={} if r["init_speed"] is None else {"speed": r["init_speed"]},
+        request={c: r[f"req_{c}"] for c in TASK_COLUMNS if r[f"req_{c}"] is not None},
+    )
+    out = TrialOutcome(
+        trial_id=r["trial_id"],
+        success=r["success"],
+        failure=r["failure"],
+        achieved=dict(r["measures"]),
+        landings=tuple(sorted(landings, key=lambda L: L.index)),
+        sim_time=r["sim_time"],
+        steps=r["steps"],
+        wall_s=r["wall_s"],
+    )
+    return spec, out
+
+
+def read_trial(run_dir: Path, trial_id: int) -> tuple[TrialSpec, TrialOutcome, dict[str, Any]]:
+    """One logged trial: its spec, its outcome and its row (body digest, seed, time step)."""
+    con = connect(run_dir)
+    try:
+        rows = _dicts(con.execute("SELECT * FROM experiences WHERE trial_id = ?", [trial_id]))
+        landing_rows = _dicts(con.execute("SELECT * FROM landings WHERE trial_id = ?", [trial_id]))
+    finally:
+        con.close()
+    if not rows:
+        raise KeyError(trial_id)
+    row = rows[0]
+    spec, out = _trial_from_row(row, row["skill"], [_landing_from_row(r) for r in landing_rows])
+    return spec, out, row
+
+
+def _dicts(result: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
+    columns = [d[0] for d in result.description]
+    return [dict(zip(columns, r, strict=True)) for r in result.fetchall()]
+
+
 def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOutcome]]]:
     """Every committed batch as the specs and outcomes it was written from, by batch number.
 
@@ -224,46 +288,12 @@ def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOu
     landings: dict[int, list[LandingRecord]] = {}
     for path in batch_files(run_dir, LANDINGS):
         for r in pq.read_table(path, schema=LANDING_SCHEMA).to_pylist():
-            state = FigureState(
-                time=r["time"],
-                qpos=tuple(r["qpos"]),
-                qvel=tuple(r["qvel"]),
-                com_x=r["com_x"],
-                com_z=r["com_z"],
-                com_vx=r["com_vx"],
-                com_vz=r["com_vz"],
-                foot_x=r["foot_x"],
-                pitch=r["pitch"],
-                hip=r["hip"],
-            )
-            landings.setdefault(r["trial_id"], []).append(
-                LandingRecord(
-                    r["landing"], state, r["takeoff_time"], r["takeoff_foot_x"], r["peak_height"]
-                )
-            )
+            landings.setdefault(r["trial_id"], []).append(_landing_from_row(r))
     batches: dict[int, tuple[list[TrialSpec], list[TrialOutcome]]] = {}
     for path in batch_files(run_dir, EXPERIENCES):
         skill = path.parent.name.split("=", 1)[1]
         for r in pq.read_table(path, schema=EXPERIENCE_SCHEMA).to_pylist():
-            spec = TrialSpec(
-                trial_id=r["trial_id"],
-                skill=skill,
-                phase=r["phase"],
-                action=Action.from_list(r["action"]),
-                batch=r["batch"],
-                init={} if r["init_speed"] is None else {"speed": r["init_speed"]},
-                request={c: r[f"req_{c}"] for c in TASK_COLUMNS if r[f"req_{c}"] is not None},
-            )
-            out = TrialOutcome(
-                trial_id=r["trial_id"],
-                success=r["success"],
-                failure=r["failure"],
-                achieved=dict(r["measures"]),
-                landings=tuple(sorted(landings.get(r["trial_id"], []), key=lambda L: L.index)),
-                sim_time=r["sim_time"],
-                steps=r["steps"],
-                wall_s=r["wall_s"],
-            )
+            spec, out = _trial_from_row(r, skill, landings.get(r["trial_id"], []))
             specs, outs = batches.setdefault(r["batch"], ([], []))
             specs.append(spec)
             outs.append(out)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from acrocur import morphology as morphology_mod
+from acrocur import replay as replay_mod
 from acrocur import run_folder, skill_model
 from acrocur.curriculum import (
     DEFAULT_PLAN,
@@ -32,7 +33,7 @@ from acrocur.phases.explore import Explore
 from acrocur.phases.generalize import Generalize
 from acrocur.progress import Progress
 from acrocur.run_folder import RunConfig, RunError
-from acrocur.runner import Runner, TrialEvaluator, make_runner
+from acrocur.runner import Runner, make_runner
 from acrocur.skills import make_skill, skill_class
 from acrocur.trial import TrialSpec
 
@@ -187,9 +188,15 @@ def open_run(run_dir: Path) -> tuple[dict[str, Any], Morphology]:
 
 
 def query(
-    run_dir: Path, skill: str, request: dict[str, float], *, simulate: bool = False
+    run_dir: Path,
+    skill: str,
+    request: dict[str, float],
+    *,
+    simulate: bool = False,
+    motion: list | None = None,
 ) -> dict[str, Any]:
-    """The action a skill model returns for a request; with ``simulate``, its outcome too."""
+    """The action a skill model returns for a request; with ``simulate``, its outcome too, and
+    the motion appended to ``motion`` where a list is given (for pictures)."""
     skill_class(skill)  # an unknown skill is named as such, before any file is read
     doc, morph = open_run(run_dir)
     model = skill_model.load(run_dir, skill)
@@ -207,11 +214,14 @@ def query(
         "action": action.to_list(),
     }
     if simulate:
-        evaluator = TrialEvaluator(morph, doc["timestep"])
-        out = evaluator.evaluate(TrialSpec(-1, skill, "query", action, request=dict(request)))
+        spec = TrialSpec(-1, skill, "query", action, request=dict(request))
+        out, recorded = replay_mod.simulate(morph, doc["timestep"], spec, record=motion is not None)
+        if motion is not None:
+            motion.append(recorded)
+        params = make_skill(skill, morph).task_params
         answer["outcome"] = {
             "success": out.success,
-            **{k: out.achieved[k] for k in evaluator.skill(skill).task_params if k in out.achieved},
+            **{k: out.achieved[k] for k in params if k in out.achieved},
             "failure": out.failure,
             "landings": len(out.landings),
             "sim_time": out.sim_time,

@@ -101,6 +101,9 @@ class Simulator:
         self.stepper = stepper
         # When a list: every episode run is appended with its start (qpos, qvel) (for bench).
         self.recorder: list | None = None
+        # When set: called with the MjData at the start and after every step (for pictures and
+        # videos); episodes then run on the reference stepper, which gives the same ones.
+        self.observer: Callable[[mujoco.MjData], None] | None = None
         self.model = compile_model(morph, timestep=timestep)
         self.physics = Physics(self.model)
         self.inertia = hip_inertia(morph)
@@ -151,7 +154,10 @@ class Simulator:
             d = self.physics.data
             start = (d.qpos.copy(), d.qvel.copy())
         loop = Loop(self, controller, allow_body_contact, track_height)
-        if (stepper or self.stepper) == REFERENCE:
+        if self.observer is not None:
+            self.observer(self.physics.data)
+            loop.run_reference()
+        elif (stepper or self.stepper) == REFERENCE:
             loop.run_reference()
         else:
             loop.run_chunked()
@@ -296,6 +302,8 @@ class Loop:
         self._apply_pieces()
         mujoco.mj_step(self.m, self.d)
         self.step += 1
+        if self.sim.observer is not None:
+            self.sim.observer(self.d)
         if ph.bad_states() != self.bad_states:
             self._finish(DIVERGED)  # MuJoCo found a bad state in this step (and reset it)
             return

@@ -16,6 +16,17 @@ from acrocur.morphology import Morphology
 from acrocur.simulator import Episode, Simulator
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
+# The task parameters' units and the paper's symbols for them.
+UNITS = {"speed": "m/s", "length": "m", "height": "m"}
+SYMBOLS = {"speed": "αv", "length": "αl", "height": "αh"}
+
+
+def describe(values: dict[str, float], params) -> str:
+    """'speed 1.05 m/s, height 1.60 m': the task parameters among ``values``, with units."""
+    return ", ".join(
+        f"{k} {values[k]:.2f} {UNITS.get(k, '')}".rstrip() for k in params if k in values
+    )
+
 
 class Skill(ABC):
     name: ClassVar[str]
