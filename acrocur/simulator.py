@@ -18,6 +18,7 @@ exactly reproducible and a faster stepper can run the PD in C from boundary to b
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,6 +30,11 @@ from acrocur.action import Action
 from acrocur.model import compile_model, hip_inertia
 from acrocur.morphology import Morphology
 from acrocur.physics import FigureState, Physics
+
+# MuJoCo prints its warnings and appends them to MUJOCO_LOG.TXT in the working folder. Here a
+# bad state is an outcome, recorded as a diverged trial: the messages go to logging instead.
+_log = logging.getLogger("acrocur.mujoco")
+mujoco.set_mju_user_warning(lambda message: _log.debug("MuJoCo: %s", message))
 
 REST_KP = 300.0  # N·m/rad, the hip stiffness holding the body upright at rest
 SETTLE_TIME = 0.5  # s the figure stands before a trial starts from rest
