@@ -15,7 +15,7 @@ from pathlib import Path
 
 from acrocur import skill_model
 from acrocur.action import Action
-from acrocur.experience_log import ExperienceLog, connect, read_batches
+from acrocur.experience_log import ExperienceLog, connect, model_text, read_batches
 from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
 from acrocur.phases.base import Phase
@@ -57,7 +57,20 @@ def load_plan(path: Path = DEFAULT_PLAN) -> list[SkillEntry]:
         share = raw.get("share")
         if not isinstance(share, int | float) or share <= 0:
             raise CurriculumError(f"{path}: skill[{i}].share must be a positive number")
-        entries.append(SkillEntry(name, tuple(raw.get("uses", [])), float(share)))
+        uses = tuple(raw.get("uses", []))
+        earlier = {e.name for e in entries}
+        for used in uses:
+            if used not in earlier:
+                raise CurriculumError(
+                    f"{path}: skill[{i}] {name} uses {used!r}, which is not learned before it"
+                )
+        missing = [n for n in SKILLS[name].needs if n not in uses]
+        if missing:
+            raise CurriculumError(
+                f"{path}: skill[{i}] {name} needs {', '.join(missing)} (its trials call on "
+                f"them): add them to its uses"
+            )
+        entries.append(SkillEntry(name, uses, float(share)))
     if not entries:
         raise CurriculumError(f"{path}: no [[skill]] entries")
     return entries
@@ -71,7 +84,16 @@ def select(plan: Sequence[SkillEntry], skills: Sequence[str] | None) -> list[Ski
     for s in skills:
         if s not in known:
             raise CurriculumError(f"unknown skill {s!r}; known skills: {', '.join(known)}")
-    return [e for e in plan if e.name in skills]
+    chosen = [e for e in plan if e.name in skills]
+    names = {e.name for e in chosen}
+    for e in chosen:
+        missing = [n for n in SKILLS[e.name].needs if n not in names]
+        if missing:
+            raise CurriculumError(
+                f"{e.name} needs {', '.join(missing)} learned in the same run: "
+                f"--skills {','.join([*missing, *[c.name for c in chosen]])}"
+            )
+    return chosen
 
 
 def split_budget(entries: Sequence[SkillEntry], total: int) -> dict[str, int]:
@@ -115,9 +137,15 @@ class Curriculum:
         self, entries: Sequence[SkillEntry], total: int
     ) -> dict[str, skill_model.ChainModel | None]:
         budgets = split_budget(entries, total)
-        models = {}
+        models: dict[str, skill_model.ChainModel | None] = {}
         for index, entry in enumerate(entries):
             skill = make_skill(entry.name, self.morph)
+            lacking = [n for n in skill.needs if getattr(models.get(n), "verified", None) is None]
+            if lacking:
+                # Its trials cannot run without those models: the skill is not attempted (its
+                # trials stay unspent), and the report says why.
+                models[entry.name] = None
+                continue
             models[entry.name] = self.learn_skill(skill, index, budgets[entry.name])
         return models
 
@@ -150,6 +178,7 @@ class Curriculum:
         return generalize.model
 
     def drive(self, skill: Skill, phase: Phase) -> None:
+        context = trial_context(self.run_dir, skill)
         while not phase.done:
             drafts = phase.ask(self.next_batch)
             if not drafts:
@@ -163,6 +192,7 @@ class Curriculum:
                     batch=self.next_batch,
                     init=d.init,
                     request=d.request,
+                    context=context,
                 )
                 for i, d in enumerate(drafts)
             ]
@@ -186,6 +216,23 @@ class Curriculum:
         outcomes = self.runner.run(specs)
         self.log.append(self.next_batch, skill, specs, outcomes)
         return outcomes
+
+
+def trial_context(run_dir: Path, skill: Skill) -> tuple[tuple[str, str], ...]:
+    """The frozen models of the skills ``skill``'s trials call on, read from the run's models."""
+    context = []
+    for name in skill.needs:
+        try:
+            model = skill_model.load(run_dir, name)
+        except skill_model.ModelError:
+            raise CurriculumError(
+                f"{skill.name} needs a learned {name} model in {run_dir}: learn {name} first "
+                f"(acrocur learn {run_dir} --skills {name},{skill.name})"
+            ) from None
+        if model.verified is None:
+            raise CurriculumError(f"{skill.name} needs {name}, whose model has no verified range")
+        context.append((name, model_text(model.to_dict())))
+    return tuple(context)
 
 
 def load_candidates(run_dir: Path, query: str) -> list[Candidate]:

@@ -14,6 +14,8 @@ Any Parquet reader reads the folders as they are (``read_parquet('RUN/experience
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
+import json
 import os
 import re
 from collections.abc import Sequence
@@ -29,6 +31,7 @@ from acrocur.physics import FigureState
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
 EXPERIENCES, LANDINGS = "experiences", "landings"
+CONTEXTS = "contexts"  # RUN/contexts/DIGEST.json: the frozen models trials called on
 TASK_COLUMNS = ("speed", "length", "height")  # flat columns for the task parameters
 _BATCH_FILE = re.compile(r"batch-(\d{6})\.parquet$")
 
@@ -55,6 +58,7 @@ EXPERIENCE_SCHEMA = pa.schema(
         ("sim_time", pa.float64()),
         ("steps", pa.int64()),
         ("wall_s", pa.float64()),
+        ("context", pa.string()),  # digest of the models the trial called on; null: none
     ]
 )
 LANDING_SCHEMA = pa.schema(
@@ -98,7 +102,11 @@ class ExperienceLog:
     def append(
         self, batch: int, skill: str, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]
     ) -> None:
-        """Write one batch: its landings, then (the commit point) its trials."""
+        """Write one batch: the models its trials called on, its landings, then (the commit
+        point) its trials."""
+        for spec in specs:
+            if spec.context:
+                write_context(self.run_dir, spec.context)
         name = f"batch-{batch:06d}.parquet"
         now = dt.datetime.now(dt.UTC)
         _write_atomic(self.run_dir / LANDINGS / f"skill={skill}" / name, landing_table(outcomes))
@@ -134,6 +142,7 @@ class ExperienceLog:
                     "sim_time": out.sim_time,
                     "steps": out.steps,
                     "wall_s": out.wall_s,
+                    "context": context_digest(spec.context),
                 }
             )
         return pa.Table.from_pylist(rows, schema=EXPERIENCE_SCHEMA)
@@ -164,6 +173,44 @@ def landing_table(outcomes: Sequence[TrialOutcome]) -> pa.Table:
                 }
             )
     return pa.Table.from_pylist(rows, schema=LANDING_SCHEMA)
+
+
+def context_digest(context: tuple[tuple[str, str], ...]) -> str | None:
+    """A short digest of a trial's context, None for none."""
+    if not context:
+        return None
+    return hashlib.sha256(json.dumps(list(context)).encode()).hexdigest()[:16]
+
+
+def write_context(run_dir: Path, context: tuple[tuple[str, str], ...]) -> None:
+    """Keep a context as RUN/contexts/DIGEST.json, once (written aside, then renamed)."""
+    path = Path(run_dir) / CONTEXTS / f"{context_digest(context)}.json"
+    if path.exists():
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps({name: json.loads(text) for name, text in context}, indent=1))
+    os.replace(tmp, path)
+
+
+def read_context(run_dir: Path, digest: str | None) -> tuple[tuple[str, str], ...]:
+    """The context a row's digest names, as its trials carried it."""
+    if digest is None:
+        return ()
+    path = Path(run_dir) / CONTEXTS / f"{digest}.json"
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: the models trial rows name cannot be read: {e}") from None
+    context = tuple((name, model_text(model)) for name, model in doc.items())
+    if context_digest(context) != digest:
+        raise ValueError(f"{path}: does not hold the models its name says (edited?)")
+    return context
+
+
+def model_text(model: dict[str, Any]) -> str:
+    """A model as the one JSON text a trial's context carries (sorted keys, so it is stable)."""
+    return json.dumps(model, sort_keys=True)
 
 
 def _write_atomic(path: Path, table: pa.Table) -> None:
@@ -237,7 +284,10 @@ def _landing_from_row(r: dict[str, Any]) -> LandingRecord:
 
 
 def _trial_from_row(
-    r: dict[str, Any], skill: str, landings: list[LandingRecord]
+    r: dict[str, Any],
+    skill: str,
+    landings: list[LandingRecord],
+    context: tuple[tuple[str, str], ...] = (),
 ) -> tuple[TrialSpec, TrialOutcome]:
     spec = TrialSpec(
         trial_id=r["trial_id"],
@@ -247,6 +297,7 @@ def _trial_from_row(
         batch=r["batch"],
         init={} if r["init_speed"] is None else {"speed": r["init_speed"]},
         request={c: r[f"req_{c}"] for c in TASK_COLUMNS if r[f"req_{c}"] is not None},
+        context=context,
     )
     out = TrialOutcome(
         trial_id=r["trial_id"],
@@ -272,7 +323,9 @@ def read_trial(run_dir: Path, trial_id: int) -> tuple[TrialSpec, TrialOutcome, d
     if not rows:
         raise KeyError(trial_id)
     row = rows[0]
-    spec, out = _trial_from_row(row, row["skill"], [_landing_from_row(r) for r in landing_rows])
+    context = read_context(run_dir, row.get("context"))
+    landings = [_landing_from_row(r) for r in landing_rows]
+    spec, out = _trial_from_row(row, row["skill"], landings, context)
     return spec, out, row
 
 
@@ -290,10 +343,14 @@ def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOu
         for r in pq.read_table(path, schema=LANDING_SCHEMA).to_pylist():
             landings.setdefault(r["trial_id"], []).append(_landing_from_row(r))
     batches: dict[int, tuple[list[TrialSpec], list[TrialOutcome]]] = {}
+    contexts: dict[str | None, tuple[tuple[str, str], ...]] = {None: ()}
     for path in batch_files(run_dir, EXPERIENCES):
         skill = path.parent.name.split("=", 1)[1]
         for r in pq.read_table(path, schema=EXPERIENCE_SCHEMA).to_pylist():
-            spec, out = _trial_from_row(r, skill, landings.get(r["trial_id"], []))
+            digest = r["context"]
+            if digest not in contexts:
+                contexts[digest] = read_context(run_dir, digest)
+            spec, out = _trial_from_row(r, skill, landings.get(r["trial_id"], []), contexts[digest])
             specs, outs = batches.setdefault(r["batch"], ([], []))
             specs.append(spec)
             outs.append(out)

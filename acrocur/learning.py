@@ -24,6 +24,7 @@ from acrocur.curriculum import (
     load_candidates,
     load_plan,
     select,
+    trial_context,
 )
 from acrocur.experience_log import ExperienceLog, read_batches
 from acrocur.model import DEFAULT_TIMESTEP
@@ -214,7 +215,14 @@ def query(
         "action": action.to_list(),
     }
     if simulate:
-        spec = TrialSpec(-1, skill, "query", action, request=dict(request))
+        spec = TrialSpec(
+            -1,
+            skill,
+            "query",
+            action,
+            request=dict(request),
+            context=trial_context(run_dir, make_skill(skill, morph)),
+        )
         out, recorded = replay_mod.simulate(morph, doc["timestep"], spec, record=motion is not None)
         if motion is not None:
             motion.append(recorded)

@@ -31,10 +31,21 @@ def build(run_dir: Path) -> dict[str, Any]:
         entry["trials"] += n
         entry["successes"] += int(ok or 0)
         entry["phases"][phase] = n
+    for name in doc["skills"]:
+        if name not in skills:
+            needs = SKILLS[name].needs if name in SKILLS else ()
+            skills[name] = {
+                "trials": 0,
+                "successes": 0,
+                "phases": {},
+                "range": None,
+                "reliability": None,
+                "status": "not attempted" + (f": needs {', '.join(needs)}" if needs else ""),
+            }
     for name, entry in skills.items():
-        entry["paper"] = (
-            {k: list(v) for k, v in SKILLS[name].paper_range.items()} if name in SKILLS else {}
-        )
+        entry["paper"] = _paper(name)
+        if not entry["trials"]:
+            continue
         try:
             model = skill_model.load(run_dir, name)
         except skill_model.ModelError:
@@ -61,6 +72,10 @@ def build(run_dir: Path) -> dict[str, Any]:
     }
 
 
+def _paper(name: str) -> dict[str, list[float]]:
+    return {k: list(v) for k, v in SKILLS[name].paper_range.items()} if name in SKILLS else {}
+
+
 def format_table(doc: dict[str, Any]) -> str:
     lines = [
         f"run {doc['run']}: body {doc['morphology']}, seed {doc['seed']}, "
@@ -74,7 +89,7 @@ def format_table(doc: dict[str, Any]) -> str:
         f"{'paper':<20}{'reliability':>11}",
     ]
     for name, s in doc["skills"].items():
-        phases = " ".join(f"{k} {v}" for k, v in s["phases"].items())
+        phases = " ".join(f"{k} {v}" for k, v in s["phases"].items()) or s.get("status", "")
         rng = _range_text(s.get("range"))
         paper = _range_text(s.get("paper"))
         rel = "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"

@@ -22,6 +22,15 @@ class TrialSpec:
     batch: int = 0  # index of the batch it was asked in, within the run
     init: dict[str, float] = field(default_factory=dict)  # I: initial-condition parameters
     request: dict[str, float] = field(default_factory=dict)  # T asked for, where there was one
+    # The frozen models of the skills the trial calls on, (skill, model JSON) pairs: a flip's
+    # recovery hops use the run's hop model. Logged by digest (experience_log.py).
+    context: tuple[tuple[str, str], ...] = ()
+
+    def model_json(self, skill: str) -> str:
+        for name, text in self.context:
+            if name == skill:
+                return text
+        raise KeyError(f"trial {self.trial_id} carries no {skill} model")
 
 
 @dataclass(frozen=True)

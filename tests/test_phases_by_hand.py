@@ -12,7 +12,8 @@ from acrocur.progress import Progress
 def test_the_three_phases_by_hand_build_a_model(tmp_path):
     runner = CliRunner()
     run = str(tmp_path / "byhand")
-    assert runner.invoke(cli, ["learn", run, "--trials", "30", "--seed", "5"]).exit_code == 0
+    learn = ["learn", run, "--skills", "hop", "--trials", "30", "--seed", "5"]
+    assert runner.invoke(cli, learn).exit_code == 0
     steps = [("achieve", "20"), ("explore", "64"), ("generalize", "40")]
     outputs = []
     for phase, n in steps:

@@ -53,8 +53,8 @@ class Elite:
 class FrontierEmitter:
     """CMA-ES pushing one grid dimension ``d`` in ``direction`` (+1 up, −1 down)."""
 
-    def __init__(self, d: int, direction: int, seed: tuple[int, ...]):
-        self.d, self.direction, self.seed = d, direction, seed
+    def __init__(self, d: int, direction: int, seed: tuple[int, ...], sigma: float = EMITTER_SIGMA):
+        self.d, self.direction, self.seed, self.sigma = d, direction, seed, sigma
         self.restarts = 0
         self.es = None
         self.best = -math.inf  # frontier value (times direction) when the emitter last moved it
@@ -67,7 +67,7 @@ class FrontierEmitter:
             self.restarts += 1
             self.es = cma.CMAEvolutionStrategy(
                 start,
-                EMITTER_SIGMA,
+                self.sigma,
                 {
                     "bounds": [0.0, 1.0],
                     "popsize": EMITTER_POPSIZE,
@@ -113,7 +113,9 @@ class Explore(Phase):
         self.archive: dict[tuple[int, ...], Elite] = {}
         grid = list(skill.explore_grid.values())
         self.emitters = [
-            FrontierEmitter(d, direction, (*seed, d, direction + 1, k))
+            FrontierEmitter(
+                d, direction, (*seed, d, direction + 1, k), EMITTER_SIGMA * skill.explore_scale
+            )
             for d in range(len(grid))
             for direction in (+1, -1)
             for k in range(EMITTERS_PER_DIRECTION)
@@ -150,7 +152,7 @@ class Explore(Phase):
         for _ in range(mutations):
             pool = edges if rng.random() < EDGE_SHARE else cells
             parent = self.archive[pool[rng.integers(len(pool))]]
-            sigma = SIGMAS[rng.integers(len(SIGMAS))]
+            sigma = SIGMAS[rng.integers(len(SIGMAS))] * self.skill.explore_scale
             xs.append(parent.x + rng.normal(0.0, sigma, parent.x.shape))
         if mutations:
             self._plan.append((None, mutations))

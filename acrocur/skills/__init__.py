@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from acrocur.morphology import Morphology
 from acrocur.skills.base import Skill
+from acrocur.skills.flip import Flip
 from acrocur.skills.hop import Hop
 
-SKILLS: dict[str, type[Skill]] = {cls.name: cls for cls in (Hop,)}
+SKILLS: dict[str, type[Skill]] = {cls.name: cls for cls in (Hop, Flip)}
 
 
 class UnknownSkill(ValueError):

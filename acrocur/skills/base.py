@@ -39,6 +39,12 @@ class Skill(ABC):
     tolerance: ClassVar[dict[str, float]]
     # The paper's range of each parameter, for reports.
     paper_range: ClassVar[dict[str, tuple[float, float]]]
+    # Skills whose learned models this skill's trials call on (a flip recovers by hopping): they
+    # must be learned first, and their frozen models travel with every trial spec.
+    needs: ClassVar[tuple[str, ...]] = ()
+    # Explore's steps in the unit cube, as a share of its defaults: a skill whose successes lie
+    # on a thin manifold (a flip) needs smaller ones.
+    explore_scale: ClassVar[float] = 1.0
 
     def __init__(self, morph: Morphology):
         self.morph = morph

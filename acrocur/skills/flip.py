@@ -1,0 +1,161 @@
+"""Flip: from rest, one action throws the figure through a full turn onto its foot; then
+``RECOVERY_HOPS`` hops with the run's hop model, at the recovery speed R(s) of the landing.
+
+The task parameter is the flip's length, from the foot at take-off to the foot at landing:
+
+    αl = x_foot(landing) − x_foot(take-off)                                         (m)
+
+A flip trial succeeds when the flight turns the figure by one full turn (|Δpitch| within
+``FULL_TURN_SLACK`` of 2π, either way round), lands on the foot, and every recovery hop lands on
+the foot too. Its measures also give the flip's peak height αh (the figure's highest point in
+the flight, m), the turn (rad), the recovery speed (m/s) and ``spread``, the standard deviation
+of the recovery hops' speeds (m/s): how calmly the figure hops on, the anchor cost the model's
+chain weighs, as hop's spread.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from acrocur.action import Action, Piece
+from acrocur.action_space import ActionSpace
+from acrocur.model import hip_inertia
+from acrocur.recovery import RECOVERY_HOPS, recovery_speed
+from acrocur.simulator import Simulator
+from acrocur.skill_model import ChainModel
+from acrocur.skills.base import Skill, landing_records
+from acrocur.trial import TrialOutcome, TrialSpec
+
+GRAVITY = 9.81  # m/s²
+FULL_TURN_SLACK = 0.8  # rad: a flip turns 2π ± this before it lands
+NO_FULL_TURN = "no full turn"
+
+
+class Flip(Skill):
+    name = "flip"
+    task_params = ("length",)
+    explore_grid = {"length": (0.0, 4.0, 0.05)}
+    tolerance = {"length": 0.1}  # 10 % of the paper's 1.6–2.6 m
+    paper_range = {"length": (1.6, 2.6)}
+    needs = ("hop",)
+    # Measured on C1: 9 % of σ = 0.005 mutations of the seed succeed, 0 % of σ = 0.05; over a
+    # 2,000-trial flip (seed 1), scale 1.0 / 0.4 / 0.2 gave verified lengths 2.16–2.45 /
+    # 1.43–2.18 / 1.75–2.10 m.
+    explore_scale = 0.4
+
+    def __init__(self, morph):
+        super().__init__(morph)
+        self.tau = math.sqrt(morph.body.length / GRAVITY)  # s, the body link's pendulum time
+        self.inertia = hip_inertia(morph)  # kg·m²
+        self._hop: tuple[str, ChainModel] | None = None
+
+    def _kp(self, omega: float) -> float:
+        """N·m/rad giving the hip a natural frequency ``omega`` (rad/s)."""
+        return self.inertia * omega**2
+
+    @property
+    def space(self) -> ActionSpace:
+        lo, hi = self.morph.hip.range
+        return ActionSpace(
+            n_pieces=5,
+            duration=(0.08 * self.tau, 2.4 * self.tau),
+            theta=(max(lo, -2.5), min(hi, 2.5)),
+            kp=(self._kp(5.0), self._kp(80.0)),
+        )
+
+    def seed_action(self) -> Action:
+        """A stiff brief lean, a slow soft fold forward that tips the figure back, a hard swing of
+        the body back that throws it up and round, the body thrown forward again to turn the
+        legs under, and a firm hold for the landing: a 1.9 m flip on C1 (made by a short
+        search from rest, see docs/decisions.md)."""
+        t, kp = self.tau, self._kp
+        return Action(
+            (
+                Piece(round(0.1132 * t, 4), 0.0939, round(kp(58.71), 2)),
+                Piece(round(1.4193 * t, 4), 1.7239, round(kp(9.598), 2)),
+                Piece(round(1.4888 * t, 4), -2.4215, round(kp(49.17), 2)),
+                Piece(round(2.3849 * t, 4), 2.1657, round(kp(59.04), 2)),
+                Piece(0.0, 1.1238, round(kp(48.63), 2)),
+            )
+        )
+
+    def hop_model(self, spec: TrialSpec) -> ChainModel:
+        text = spec.model_json("hop")
+        if self._hop is None or self._hop[0] != text:
+            import json
+
+            self._hop = (text, ChainModel.from_dict(json.loads(text)))
+        return self._hop[1]
+
+    def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
+        hop = self.hop_model(spec)
+        sim.reset(*sim.rest_state())
+        start_pitch = sim.physics.state().pitch
+        turn: dict[str, float] = {}
+
+        def controller(landing, k):
+            if k == 0:
+                return spec.action
+            if k == 1:
+                turn["rot"] = landing.state.pitch - start_pitch
+                if abs(abs(turn["rot"]) - 2 * math.pi) > FULL_TURN_SLACK:
+                    return None
+                turn["speed"] = recovery_speed(hop, landing.state)
+            return hop.action_for(turn["speed"]) if k <= RECOVERY_HOPS else None
+
+        ep = sim.run(controller, track_height=True)
+        achieved: dict[str, float] = {}
+        if ep.landings:
+            first = ep.landings[0]
+            achieved = {
+                "length": first.state.foot_x - first.takeoff_foot_x,
+                "height": first.peak_height,
+                "turn": turn["rot"],
+            }
+            if "speed" in turn:
+                achieved["recovery_speed"] = turn["speed"]
+                achieved["spread"] = _recovery_spread(ep.landings)
+        else:
+            achieved = {"turn": ep.end.pitch - start_pitch}
+        if not ep.completed:
+            failure = f"{ep.reason} at action {len(ep.landings) + 1}"
+        elif "speed" not in turn:
+            failure = NO_FULL_TURN
+        else:
+            failure = None
+        return TrialOutcome(
+            trial_id=spec.trial_id,
+            success=failure is None,
+            failure=failure,
+            achieved=achieved,
+            landings=landing_records(ep),
+            sim_time=ep.time,
+            steps=ep.steps,
+        )
+
+    def achieve_score(self, outcome: TrialOutcome) -> float:
+        # How far from a full turn, then how many recovery hops landed: a flip that lands but
+        # falls on hopping on is closer to a success than one that never turns.
+        error = min(math.pi, abs(abs(outcome.achieved.get("turn", 0.0)) - 2 * math.pi))
+        if not outcome.landings:
+            return 20.0 + error
+        if "recovery_speed" not in outcome.achieved:
+            return 10.0 + error
+        score = error - (len(outcome.landings) - 1)
+        in_grid = outcome.success and self.descriptor(outcome) is not None
+        return score - (10.0 if in_grid else 0.0)
+
+    def quality(self, outcome: TrialOutcome) -> float:
+        return -outcome.achieved["spread"]
+
+
+def _recovery_spread(landings) -> float:
+    """m/s: the standard deviation of the recovery hops' COM speeds (0 with fewer than 3)."""
+    states = [L.state for L in landings[1:]]
+    if len(states) < 3:
+        return 0.0
+    x = np.array([s.com_x for s in states])
+    t = np.array([s.time for s in states])
+    return float(np.std(np.diff(x) / np.diff(t)))

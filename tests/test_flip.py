@@ -1,0 +1,115 @@
+"""The flip: its seed turns the figure once onto its foot; its trials carry the hop model they
+recover with, the log keeps that model by digest, and replay finds it again."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from conftest import learn_small
+
+from acrocur import curriculum, replay, skill_model
+from acrocur.experience_log import CONTEXTS, connect, model_text, read_batches
+from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.simulator import Simulator
+from acrocur.skills import make_skill
+from acrocur.skills.flip import FULL_TURN_SLACK
+from acrocur.trial import TrialSpec
+
+
+@pytest.fixture(scope="module")
+def hop_flip_run(tmp_path_factory):
+    """Hop, then flip, 240 trials each: small, but flip's phases all run on hop's model."""
+    return learn_small(tmp_path_factory.mktemp("runs") / "flip", skills=["hop", "flip"], trials=480)
+
+
+def test_the_seed_flip_turns_once_and_lands_on_the_foot(c1, learned_run):
+    flip = make_skill("flip", c1)
+    hop = skill_model.load(learned_run, "hop")
+    spec = TrialSpec(
+        0, "flip", "test", flip.seed_action(), context=(("hop", model_text(hop.to_dict())),)
+    )
+    out = flip.run_trial(Simulator(c1, timestep=DEFAULT_TIMESTEP), spec)
+    assert abs(abs(out.achieved["turn"]) - 2 * math.pi) < FULL_TURN_SLACK
+    assert 1.5 < out.achieved["length"] < 2.7 and out.achieved["height"] > 1.3
+    assert "recovery_speed" in out.achieved  # the hops that follow were tried, from R(s)
+    lo, hi = hop.verified
+    assert lo <= out.achieved["recovery_speed"] <= hi
+
+
+def test_a_flip_trial_without_a_hop_model_is_refused(c1):
+    flip = make_skill("flip", c1)
+    with pytest.raises(KeyError, match="no hop model"):
+        flip.run_trial(
+            Simulator(c1, timestep=DEFAULT_TIMESTEP), TrialSpec(7, "flip", "x", flip.seed_action())
+        )
+
+
+def test_flip_trials_carry_the_runs_hop_model_and_the_log_keeps_it_by_digest(hop_flip_run):
+    hop_text = model_text(skill_model.load(hop_flip_run, "hop").to_dict())
+    con = connect(hop_flip_run)
+    try:
+        digests = con.execute(
+            "SELECT skill, list(DISTINCT context) FROM experiences GROUP BY ALL ORDER BY 1"
+        ).fetchall()
+    finally:
+        con.close()
+    by_skill = dict(digests)
+    assert by_skill["hop"] == [None]  # hop calls on nothing
+    (digest,) = by_skill["flip"]
+    stored = json.loads((hop_flip_run / CONTEXTS / f"{digest}.json").read_text())
+    assert model_text(stored["hop"]) == hop_text
+    flips = [
+        s for specs, _ in read_batches(hop_flip_run).values() for s in specs if s.skill == "flip"
+    ]
+    assert flips and all(s.model_json("hop") == hop_text for s in flips)
+
+
+def test_flip_trials_replay_bit_for_bit_with_their_stored_hop_model(hop_flip_run):
+    con = connect(hop_flip_run)
+    try:
+        ids = [
+            r[0]
+            for r in con.execute(
+                "SELECT trial_id FROM experiences WHERE skill = 'flip' "
+                "ORDER BY hash(trial_id) LIMIT 8"
+            ).fetchall()
+        ]
+    finally:
+        con.close()
+    for trial_id in ids:
+        assert replay.replay(hop_flip_run, trial_id).difference is None
+
+
+def test_the_flip_has_a_model_and_a_report_entry(hop_flip_run):
+    from acrocur import report
+
+    doc = report.build(hop_flip_run)
+    assert set(doc["skills"]) == {"hop", "flip"}
+    assert sum(doc["skills"]["flip"]["phases"].values()) == 240
+    assert doc["skills"]["flip"]["paper"] == {"length": [1.6, 2.6]}
+
+
+def test_a_curriculum_whose_flip_does_not_use_hop_is_refused(tmp_path):
+    plan = tmp_path / "c.toml"
+    plan.write_text('[[skill]]\nname = "hop"\nshare = 1\n[[skill]]\nname = "flip"\nshare = 1\n')
+    with pytest.raises(curriculum.CurriculumError, match="flip needs hop"):
+        curriculum.load_plan(plan)
+    plan.write_text('[[skill]]\nname = "flip"\nuses = ["hop"]\nshare = 1\n')
+    with pytest.raises(curriculum.CurriculumError, match="not learned before it"):
+        curriculum.load_plan(plan)
+
+
+def test_learning_flip_without_hop_in_the_run_is_refused():
+    with pytest.raises(curriculum.CurriculumError, match="--skills hop,flip"):
+        curriculum.select(curriculum.load_plan(), ["flip"])
+
+
+def test_a_flip_whose_hop_has_no_verified_range_is_not_attempted_and_the_report_says_so(tmp_path):
+    from acrocur import report
+
+    run = learn_small(tmp_path / "tiny", skills=["hop", "flip"], trials=30, seed=5)
+    flip = report.build(run)["skills"]["flip"]
+    assert flip["trials"] == 0 and flip["status"] == "not attempted: needs hop"
+    assert "not attempted: needs hop" in report.format_table(report.build(run))
