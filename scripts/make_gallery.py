@@ -55,6 +55,8 @@ def main() -> None:
         "",
     ]
     for skill in args.skills:
+        for old in pictures.glob(f"{skill}-*.png"):  # pictures of an earlier run
+            old.unlink()
         model = skill_model.load(args.run, skill)
         entry = doc["skills"][skill]
         lo, hi = model.verified
