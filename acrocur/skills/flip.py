@@ -7,10 +7,11 @@ The task parameter is the flip's length, from the foot at take-off to the foot a
 
 A flip trial succeeds when the flight turns the figure by one full turn (|Δpitch| within
 ``FULL_TURN_SLACK`` of 2π, either way round), lands on the foot, and every recovery hop lands on
-the foot too. Its measures also give the flip's peak height αh (the figure's highest point in
-the flight, m), the turn (rad), the recovery speed (m/s) and ``spread``, the standard deviation
-of the recovery hops' speeds (m/s): how calmly the figure hops on, the anchor cost the model's
-chain weighs, as hop's spread.
+the foot too; a failure names its stage (``fall:leg in recovery hop 1``, ``fall:body in the
+flip``, ``no full turn``). Its measures also give the flip's peak height αh (the figure's
+highest point in the flight, m), the turn (rad), the recovery speed (m/s) and ``spread``, the
+standard deviation of the recovery hops' speeds (m/s): how calmly the figure hops on, the
+anchor cost the model's chain weighs, as hop's spread.
 """
 
 from __future__ import annotations
@@ -120,7 +121,7 @@ class Flip(Skill):
         else:
             achieved = {"turn": ep.end.pitch - start_pitch}
         if not ep.completed:
-            failure = f"{ep.reason} at action {len(ep.landings) + 1}"
+            failure = f"{ep.reason} in {_stage(len(ep.landings))}"
         elif "speed" not in turn:
             failure = NO_FULL_TURN
         else:
@@ -149,6 +150,12 @@ class Flip(Skill):
 
     def quality(self, outcome: TrialOutcome) -> float:
         return -outcome.achieved["spread"]
+
+
+def _stage(landed: int) -> str:
+    """Where a flip trial was when it ended, from the landings before: the trial row says
+    whether the flip itself or which recovery hop failed."""
+    return "the flip" if landed == 0 else f"recovery hop {landed}"
 
 
 def _recovery_spread(landings) -> float:
