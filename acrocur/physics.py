@@ -181,6 +181,10 @@ class Physics:
             a[2 * old :] + b[2 * new :],
         )
 
+    def velocities_within(self, limit: float) -> bool:
+        """Every qvel coordinate within ±limit (m/s or rad/s); a NaN is not."""
+        return all(-limit < v < limit for v in self._qvel.tolist())
+
     def warnings(self) -> bytes:
         """MuJoCo's warning counters, as bytes to compare."""
         return self._warnings.tobytes()

@@ -181,7 +181,7 @@ class Simulator:
 
     def _healthy(self) -> bool:
         """No coordinate beyond MAX_SPEED (a NaN fails the comparisons too)."""
-        return all(-MAX_SPEED < v < MAX_SPEED for v in self.physics._qvel.tolist())
+        return self.physics.velocities_within(MAX_SPEED)
 
 
 def _either(a: bytes, b: bytes) -> bytes:
