@@ -113,3 +113,11 @@ def test_a_flip_whose_hop_has_no_verified_range_is_not_attempted_and_the_report_
     flip = report.build(run)["skills"]["flip"]
     assert flip["trials"] == 0 and flip["status"] == "not attempted: needs hop"
     assert "not attempted: needs hop" in report.format_table(report.build(run))
+
+
+def test_report_plots_skip_a_skill_that_was_not_attempted(tmp_path):
+    from acrocur.plots import write_plots
+
+    run = learn_small(tmp_path / "tiny", skills=["hop", "flip"], trials=30, seed=5)
+    names = sorted(p.name for p in write_plots(run, tmp_path / "plots"))
+    assert names == ["hop-coverage.png", "hop-success.png", "throughput.png"]

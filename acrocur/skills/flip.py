@@ -16,6 +16,7 @@ anchor cost the model's chain weighs, as hop's spread.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -83,10 +84,9 @@ class Flip(Skill):
         )
 
     def hop_model(self, spec: TrialSpec) -> ChainModel:
+        """The hop model the spec carries, parsed once per model."""
         text = spec.model_json("hop")
         if self._hop is None or self._hop[0] != text:
-            import json
-
             self._hop = (text, ChainModel.from_dict(json.loads(text)))
         return self._hop[1]
 
