@@ -121,3 +121,31 @@ def test_report_plots_skip_a_skill_that_was_not_attempted(tmp_path):
     run = learn_small(tmp_path / "tiny", skills=["hop", "flip"], trials=30, seed=5)
     names = sorted(p.name for p in write_plots(run, tmp_path / "plots"))
     assert names == ["hop-coverage.png", "hop-success.png", "throughput.png"]
+
+
+def test_a_flip_trial_is_drawn_and_rendered(hop_flip_run, tmp_path):
+    import imageio.v2 as imageio
+    import imageio.v3 as iio
+    from click.testing import CliRunner
+
+    from acrocur.cli import cli
+    from acrocur.render import VIDEO_FPS, VIDEO_SIZE
+
+    con = connect(hop_flip_run)
+    try:
+        trial_id, sim_time = con.execute(
+            "SELECT trial_id, sim_time FROM experiences WHERE skill = 'flip' AND success "
+            "ORDER BY trial_id LIMIT 1"
+        ).fetchone()
+    finally:
+        con.close()
+    png, mp4 = tmp_path / "flip.png", tmp_path / "flip.mp4"
+    args = ["replay", str(hop_flip_run), str(trial_id), "--strobe", str(png), "--video", str(mp4)]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    image = iio.imread(png)
+    assert image.shape[1] >= 700 and image[..., :3].std() > 10
+    with imageio.get_reader(mp4) as reader:
+        frames = [f for f in reader]
+    assert frames[0].shape[:2] == (VIDEO_SIZE[1], VIDEO_SIZE[0])
+    assert abs(len(frames) - (int(sim_time * VIDEO_FPS) + 1)) <= 1
