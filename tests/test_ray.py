@@ -30,3 +30,17 @@ def test_ray_gives_the_rows_of_local_workers_even_when_a_worker_dies(
     assert (run / "models" / "hop.json").read_text() == (
         learned_run / "models" / "hop.json"
     ).read_text()
+
+
+def test_flip_trials_carry_their_hop_model_to_ray_workers_and_give_the_same_rows(
+    local_ray, tmp_path
+):
+    """Hop then flip: the flip specs carry the frozen hop model to the Ray workers."""
+    kw = dict(skills=["hop", "flip"], trials=160, seed=4)
+    on_ray = learn_small(tmp_path / "ray", backend="ray", **kw)
+    local = learn_small(tmp_path / "local", **kw)
+    assert rows(on_ray) == rows(local)
+    assert any(p.name == "skill=flip" for p in (on_ray / "experiences").iterdir())
+    assert sorted(p.name for p in (on_ray / "contexts").iterdir()) == sorted(
+        p.name for p in (local / "contexts").iterdir()
+    )
