@@ -39,7 +39,7 @@ def write_plots(run_dir: Path, out_dir: Path) -> list[Path]:
     try:
         written = []
         for skill, entry in doc["skills"].items():
-            if not entry["trials"]:
+            if not entry["total"]:
                 continue  # not attempted: nothing to draw
             written.append(_coverage(con, out_dir, skill, entry))
             written.append(_success(con, out_dir, skill))

@@ -27,24 +27,25 @@ def build(run_dir: Path) -> dict[str, Any]:
         con.close()
     skills: dict[str, Any] = {}
     for skill, phase, n, ok in rows:
-        entry = skills.setdefault(skill, {"trials": 0, "successes": 0, "phases": {}})
-        entry["trials"] += n
+        # "trials": per phase, in the order the phases ran; "total": their sum
+        entry = skills.setdefault(skill, {"trials": {}, "total": 0, "successes": 0})
+        entry["trials"][phase] = n
+        entry["total"] += n
         entry["successes"] += int(ok or 0)
-        entry["phases"][phase] = n
     for name in doc["skills"]:
         if name not in skills:
             needs = SKILLS[name].needs if name in SKILLS else ()
             skills[name] = {
-                "trials": 0,
+                "trials": {},
+                "total": 0,
                 "successes": 0,
-                "phases": {},
                 "range": None,
                 "reliability": None,
                 "status": "not attempted" + (f": needs {', '.join(needs)}" if needs else ""),
             }
     for name, entry in skills.items():
         entry["paper"] = _paper(name)
-        if not entry["trials"]:
+        if not entry["total"]:
             continue
         try:
             model = skill_model.load(run_dir, name)
@@ -89,12 +90,12 @@ def format_table(doc: dict[str, Any]) -> str:
         f"{'paper':<20}{'reliability':>11}",
     ]
     for name, s in doc["skills"].items():
-        phases = " ".join(f"{k} {v}" for k, v in s["phases"].items()) or s.get("status", "")
+        phases = " ".join(f"{k} {v}" for k, v in s["trials"].items()) or s.get("status", "")
         rng = _range_text(s.get("range"))
         paper = _range_text(s.get("paper"))
         rel = "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"
         lines.append(
-            f"{name:<11}{s['trials']:>7}{s['successes']:>7}  {phases:<40}{rng:<22}"
+            f"{name:<11}{s['total']:>7}{s['successes']:>7}  {phases:<40}{rng:<22}"
             f"{paper:<20}{rel:>11}"
         )
     return "\n".join(lines)

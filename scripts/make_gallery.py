@@ -60,12 +60,12 @@ def main() -> None:
         model = skill_model.load(args.run, skill)
         entry = doc["skills"][skill]
         lo, hi = model.verified
-        phases = ", ".join(f"{k} {v}" for k, v in entry["phases"].items())
+        phases = ", ".join(f"{k} {v}" for k, v in entry["trials"].items())
         lines += [
             f"## {skill}",
             "",
             f"Verified {model.param} range {lo:.2f}–{hi:.2f} {UNITS.get(model.param, '')}, "
-            f"reliability {100 * model.reliability:.0f} % ({entry['trials']} trials: {phases}).",
+            f"reliability {100 * model.reliability:.0f} % ({entry['total']} trials: {phases}).",
             "",
         ]
         for value in np.linspace(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), SHOTS):

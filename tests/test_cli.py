@@ -37,10 +37,10 @@ def test_report_json_has_the_hop_range_and_reliability(runner, learned_run):
     doc = json.loads(result.stdout)
     assert doc["morphology"] == "C1" and doc["trials"] == 240
     hop = doc["skills"]["hop"]
-    assert hop["trials"] == 240 and 0 < hop["successes"] <= 240
-    assert set(hop["phases"]) == {"achieve", "explore", "generalize"}
-    assert sum(hop["phases"].values()) == 240
-    assert hop["phases"]["generalize"] == 80  # a third of the budget validates the model
+    assert hop["total"] == 240 and 0 < hop["successes"] <= 240
+    assert list(hop["trials"]) == ["achieve", "explore", "generalize"]  # per phase, in order
+    assert sum(hop["trials"].values()) == 240
+    assert hop["trials"]["generalize"] == 80  # a third of the budget validates the model
     if hop["range"] is not None:
         lo, hi = hop["range"]["speed"]
         assert lo < hi and 0 <= hop["reliability"] <= 1

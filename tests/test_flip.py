@@ -87,7 +87,7 @@ def test_the_flip_has_a_model_and_a_report_entry(hop_flip_run):
 
     doc = report.build(hop_flip_run)
     assert set(doc["skills"]) == {"hop", "flip"}
-    assert sum(doc["skills"]["flip"]["phases"].values()) == 240
+    assert sum(doc["skills"]["flip"]["trials"].values()) == 240
     assert doc["skills"]["flip"]["paper"] == {"length": [1.6, 2.6]}
 
 
@@ -111,7 +111,7 @@ def test_a_flip_whose_hop_has_no_verified_range_is_not_attempted_and_the_report_
 
     run = learn_small(tmp_path / "tiny", skills=["hop", "flip"], trials=30, seed=5)
     flip = report.build(run)["skills"]["flip"]
-    assert flip["trials"] == 0 and flip["status"] == "not attempted: needs hop"
+    assert flip["total"] == 0 and flip["status"] == "not attempted: needs hop"
     assert "not attempted: needs hop" in report.format_table(report.build(run))
 
 
