@@ -20,8 +20,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The curriculum as far as it goes (hop, then flip: 2,000 trials each), about 75 s on 2 cores.
 learn: install
-	$(BIN)/acrocur learn $(RUN) --morphology C1 --skills hop --trials 2000 --seed 1
+	$(BIN)/acrocur learn $(RUN) --morphology C1 --skills hop,flip --trials 4000 --seed 1
 
 test: install
 	$(BIN)/python -m pytest -q
