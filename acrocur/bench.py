@@ -50,6 +50,12 @@ class Recording:
     controls: tuple[tuple[int, float, float, float], ...]  # (step, kp, theta, kd)
     steps: int
 
+    @classmethod
+    def of(cls, start: tuple, ep) -> Recording:
+        """From one entry of ``Simulator.recorder``: ((qpos, qvel) at the start, episode)."""
+        qpos, qvel = start
+        return cls(tuple(qpos), tuple(qvel), tuple(ep.controls), ep.steps)
+
 
 def bench_specs(morph: Morphology, skill_name: str, n: int, seed: int = 0) -> list[TrialSpec]:
     skill = make_skill(skill_name, morph)
@@ -72,10 +78,7 @@ def record(morph: Morphology, timestep: float, specs: list[TrialSpec]) -> list[R
     sim.recorder = []
     for spec in specs:
         make_skill(spec.skill, morph).run_trial(sim, spec)
-    return [
-        Recording(tuple(qpos), tuple(qvel), tuple(ep.controls), ep.steps)
-        for (qpos, qvel), ep in sim.recorder
-    ]
+    return [Recording.of(start, ep) for start, ep in sim.recorder]
 
 
 def _replay_raw(sim: Simulator, rec: Recording) -> None:
@@ -110,8 +113,7 @@ def _paired(spec: TrialSpec) -> tuple[int, float, float, int]:
     t0 = time.perf_counter()
     outcome = _evaluator.evaluate(spec)
     t1 = time.perf_counter()
-    (qpos, qvel), ep = _evaluator.sim.recorder.pop()
-    rec = Recording(tuple(qpos), tuple(qvel), tuple(ep.controls), ep.steps)
+    rec = Recording.of(*_evaluator.sim.recorder.pop())
     t2 = time.perf_counter()
     _replay_raw(_raw_sim, rec)
     t3 = time.perf_counter()

@@ -215,18 +215,19 @@ def query(
         "action": action.to_list(),
     }
     if simulate:
+        the_skill = make_skill(skill, morph)
         spec = TrialSpec(
             -1,
             skill,
             "query",
             action,
             request=dict(request),
-            context=trial_context(run_dir, make_skill(skill, morph)),
+            context=trial_context(run_dir, the_skill),
         )
         out, recorded = replay_mod.simulate(morph, doc["timestep"], spec, record=motion is not None)
         if motion is not None:
             motion.append(recorded)
-        params = make_skill(skill, morph).task_params
+        params = the_skill.task_params
         answer["outcome"] = {
             "success": out.success,
             **{k: out.achieved[k] for k in params if k in out.achieved},

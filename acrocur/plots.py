@@ -30,6 +30,13 @@ def _pyplot():
     return plt
 
 
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path)
+    _pyplot().close(fig)
+    return path
+
+
 def write_plots(run_dir: Path, out_dir: Path) -> list[Path]:
     """Write the run's plots into ``out_dir``; returns their paths."""
     doc = report_mod.build(run_dir)
@@ -97,11 +104,7 @@ def _coverage(con, out_dir: Path, skill: str, entry: dict) -> Path:
         ax.set_ylabel("successful trials")
         ax.legend(loc="upper left", fontsize=7, frameon=False)
     axes[0].set_title(f"{skill}: what the successes reached, beside the verified and paper ranges")
-    fig.tight_layout()
-    path = out_dir / f"{skill}-coverage.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, out_dir / f"{skill}-coverage.png")
 
 
 def _success(con, out_dir: Path, skill: str) -> Path:
@@ -125,11 +128,7 @@ def _success(con, out_dir: Path, skill: str) -> Path:
     ax.set_xlabel("trial")
     ax.set_ylabel(f"success rate (%), last {window} trials")
     ax.set_title(f"{skill}: success rate along the run")
-    fig.tight_layout()
-    path = out_dir / f"{skill}-success.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, out_dir / f"{skill}-success.png")
 
 
 def _throughput(con, out_dir: Path, doc: dict) -> Path:
@@ -156,8 +155,4 @@ def _throughput(con, out_dir: Path, doc: dict) -> Path:
     ax.set_xlabel("trial")
     ax.set_ylabel("trials/s")
     ax.set_title(f"throughput along the run ({doc['morphology']}, seed {doc['seed']})")
-    fig.tight_layout()
-    path = out_dir / "throughput.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, out_dir / "throughput.png")

@@ -7,14 +7,18 @@ derived from the body rather than fixed.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import ClassVar
 
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
+from acrocur.model import hip_inertia
 from acrocur.morphology import Morphology
 from acrocur.simulator import Episode, Simulator
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
+
+GRAVITY = 9.81  # m/s²
 
 # The task parameters' units and the paper's symbols for them.
 UNITS = {"speed": "m/s", "length": "m", "height": "m"}
@@ -48,6 +52,14 @@ class Skill(ABC):
 
     def __init__(self, morph: Morphology):
         self.morph = morph
+        # Body-derived scales: a pendulum time of the body link, and the hip inertia, so seeds
+        # and bounds written in them mean the same motion on a body of other proportions.
+        self.tau = math.sqrt(morph.body.length / GRAVITY)  # s
+        self.inertia = hip_inertia(morph)  # kg·m²
+
+    def _kp(self, omega: float) -> float:
+        """N·m/rad giving the hip a natural frequency ``omega`` (rad/s)."""
+        return self.inertia * omega**2
 
     @property
     @abstractmethod

@@ -23,14 +23,12 @@ import numpy as np
 
 from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
-from acrocur.model import hip_inertia
 from acrocur.recovery import RECOVERY_HOPS, recovery_speed
 from acrocur.simulator import Simulator
 from acrocur.skill_model import ChainModel
 from acrocur.skills.base import Skill, landing_records
 from acrocur.trial import TrialOutcome, TrialSpec
 
-GRAVITY = 9.81  # m/s²
 FULL_TURN_SLACK = 0.8  # rad: a flip turns 2π ± this before it lands
 NO_FULL_TURN = "no full turn"
 
@@ -49,13 +47,7 @@ class Flip(Skill):
 
     def __init__(self, morph):
         super().__init__(morph)
-        self.tau = math.sqrt(morph.body.length / GRAVITY)  # s, the body link's pendulum time
-        self.inertia = hip_inertia(morph)  # kg·m²
         self._hop: tuple[str, ChainModel] | None = None
-
-    def _kp(self, omega: float) -> float:
-        """N·m/rad giving the hip a natural frequency ``omega`` (rad/s)."""
-        return self.inertia * omega**2
 
     @property
     def space(self) -> ActionSpace:

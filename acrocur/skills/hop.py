@@ -17,13 +17,10 @@ a speed: its mean COM speed from the start to where it ended.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
-from acrocur.model import hip_inertia
 from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, landing_records
 from acrocur.trial import TrialOutcome, TrialSpec
@@ -31,7 +28,6 @@ from acrocur.trial import TrialOutcome, TrialSpec
 HOPS = 24  # actions emitted in a hop trial
 STEADY_FROM = 12  # first landing of the steady part; the ones before are the start from rest
 STEADY_DRIFT = 0.15  # m/s: the two halves of the steady hops may differ this much in speed
-GRAVITY = 9.81  # m/s²
 UNSTEADY = "unsteady"
 BACKWARD_COST = 10.0  # landings an achieve score gives for each m/s of hopping backwards
 
@@ -42,17 +38,6 @@ class Hop(Skill):
     explore_grid = {"speed": (0.0, 3.0, 0.05)}
     tolerance = {"speed": 0.14}
     paper_range = {"speed": (0.5, 1.9)}
-
-    def __init__(self, morph):
-        super().__init__(morph)
-        # Body-derived scales: a pendulum time of the body link, and the hip inertia, so the
-        # seed and the bounds mean the same motion on a body of other proportions.
-        self.tau = math.sqrt(morph.body.length / GRAVITY)  # s
-        self.inertia = hip_inertia(morph)  # kg·m²
-
-    def _kp(self, omega: float) -> float:
-        """N·m/rad giving the hip a natural frequency ``omega`` (rad/s)."""
-        return self.inertia * omega**2
 
     @property
     def space(self) -> ActionSpace:
