@@ -185,16 +185,34 @@ def _pictures(morph, motion, strobe: Path | None, video: Path | None, title: str
         click.echo(f"video: {render.video(video, morph, motion)}", err=err)
 
 
+def _emit_chain(answer: dict, as_json: bool) -> None:
+    if as_json:
+        _emit_json(answer)
+        return
+    click.echo(f"acrobatics chain, seed {answer['seed']}:")
+    for i, link in enumerate(answer["chain"], start=1):
+        click.echo(f"  {i}. {link['skill']:<9} {describe(link['request'], link['request'])}")
+    if "outcome" in answer:
+        o = answer["outcome"]
+        click.echo(
+            f"  outcome: {'success' if o['success'] else 'FAILED: ' + str(o['failure'])}; "
+            f"{o['landed']} of {len(answer['chain'])} skills landed, {o['on_target']} on target"
+        )
+
+
 @cli.command(context_settings=CONTEXT)
 @run_argument
 @click.argument("skill")
 @click.option("--speed", type=float, help="Hop speed αv, m/s.")
 @click.option("--length", type=float, help="Length αl, m.")
 @click.option("--height", type=float, help="Height αh, m.")
+@click.option(
+    "--seed", type=click.IntRange(min=0), help="acrobatics: the seed of the random chain drawn."
+)
 @click.option("--simulate", is_flag=True, help="Run the action from rest and report the outcome.")
 @_picture_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
-def query(run, skill, speed, length, height, simulate, strobe, video, as_json):
+def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_json):
     """Ask RUN's SKILL model for the action achieving the given parameters.
 
     \b
@@ -209,11 +227,20 @@ def query(run, skill, speed, length, height, simulate, strobe, video, as_json):
         raise click.ClickException("--strobe and --video show a simulated motion: add --simulate")
     _check_picture_paths(strobe, video)
     motion: list | None = [] if (strobe or video) else None
+    if skill == "acrobatics":
+        answer = learning.query_chain(run, seed, simulate=simulate, motion=motion)
+        _emit_chain(answer, as_json)
+        if motion:
+            _, morph = learning.open_run(run)
+            o = answer["outcome"]
+            title = f"acrobatics, seed {seed}: {'success' if o['success'] else o['failure']}"
+            _pictures(morph, motion[0], strobe, video, title, err=as_json)
+        return
     answer = learning.query(run, skill, request, simulate=simulate, motion=motion)
     if as_json:
         _emit_json(answer)
     else:
-        rng = next(iter(answer["range"].values()))
+        rng = answer["range"] or "none"
         click.echo(
             f"{skill} {request}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified range "
             f"{rng}"

@@ -19,15 +19,17 @@ from acrocur.experience_log import ExperienceLog, connect, model_text, read_batc
 from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
 from acrocur.phases.base import Phase
+from acrocur.phases.chains import Chains
 from acrocur.phases.explore import Explore
 from acrocur.phases.generalize import Candidate, Generalize
+from acrocur.phases.generalize_nearest import Candidate as NearestCandidate
+from acrocur.phases.generalize_nearest import GeneralizeNearest
 from acrocur.runner import Runner
 from acrocur.skills import SKILLS, make_skill
 from acrocur.skills.base import Skill
 from acrocur.trial import TrialOutcome, TrialSpec
 
 DEFAULT_PLAN = Path(__file__).with_name("curriculum.toml")
-GENERALIZE_SHARE = 1 / 3  # of a skill's budget that validates its model (paper: hop and flip)
 
 
 class CurriculumError(ValueError):
@@ -99,7 +101,8 @@ def select(plan: Sequence[SkillEntry], skills: Sequence[str] | None) -> list[Ski
 def split_budget(entries: Sequence[SkillEntry], total: int) -> dict[str, int]:
     """Trials per skill: shares renormalised, rounded down, the remainder to the last skill."""
     weight = sum(e.share for e in entries)
-    out = {e.name: int(total * e.share / weight) for e in entries}
+    # (the epsilon: 20,000 × 0.1 / 1.0 is 1999.9999999999998 in floating point)
+    out = {e.name: int(total * e.share / weight + 1e-9) for e in entries}
     out[entries[-1].name] += total - sum(out.values())
     return out
 
@@ -135,9 +138,9 @@ class Curriculum:
 
     def learn(
         self, entries: Sequence[SkillEntry], total: int
-    ) -> dict[str, skill_model.ChainModel | None]:
+    ) -> dict[str, skill_model.Model | None]:
         budgets = split_budget(entries, total)
-        models: dict[str, skill_model.ChainModel | None] = {}
+        models: dict[str, skill_model.Model | None] = {}
         for index, entry in enumerate(entries):
             skill = make_skill(entry.name, self.morph)
             lacking = [n for n in skill.needs if getattr(models.get(n), "verified", None) is None]
@@ -149,8 +152,15 @@ class Curriculum:
             models[entry.name] = self.learn_skill(skill, index, budgets[entry.name])
         return models
 
-    def learn_skill(self, skill: Skill, index: int, budget: int) -> skill_model.ChainModel | None:
-        generalize_budget = int(round(budget * GENERALIZE_SHARE))
+    def learn_skill(self, skill: Skill, index: int, budget: int) -> skill_model.Model | None:
+        skill.bind(trial_context(self.run_dir, skill))
+        if skill.model_kind == "chains":
+            chains = Chains(skill, seed=(self.seed, index, 0), budget=budget)
+            self.drive(skill, chains)
+            if chains.model is not None:
+                skill_model.save(self.run_dir, chains.model)
+            return chains.model
+        generalize_budget = int(round(budget * skill.validation_share))
         search_budget = budget - generalize_budget
         # Achieve may use the whole search budget: without a first success there is nothing to
         # explore. It stops at that success, mostly within a few dozen trials.
@@ -163,13 +173,11 @@ class Curriculum:
             starts=achieve.successes,
         )
         self.drive(skill, explore)
-        query = candidate_query(skill)
-        generalize = Generalize(
+        generalize = generalize_phase(
             skill,
+            self.run_dir,
             seed=(self.seed, index, 2),
             budget=budget - achieve.used - explore.used,
-            candidates=load_candidates(self.run_dir, query),
-            query=query,
         )
         self.drive(skill, generalize)
         if generalize.model is None:
@@ -178,7 +186,7 @@ class Curriculum:
         return generalize.model
 
     def drive(self, skill: Skill, phase: Phase) -> None:
-        context = trial_context(self.run_dir, skill)
+        context = trial_context(self.run_dir, skill, skill.carried)
         while not phase.done:
             drafts = phase.ask(self.next_batch)
             if not drafts:
@@ -192,6 +200,7 @@ class Curriculum:
                     batch=self.next_batch,
                     init=d.init,
                     request=d.request,
+                    chain=d.chain,
                     context=context,
                 )
                 for i, d in enumerate(drafts)
@@ -218,10 +227,13 @@ class Curriculum:
         return outcomes
 
 
-def trial_context(run_dir: Path, skill: Skill) -> tuple[tuple[str, str], ...]:
-    """The frozen models of the skills ``skill``'s trials call on, read from the run's models."""
+def trial_context(
+    run_dir: Path, skill: Skill, names: Sequence[str] | None = None
+) -> tuple[tuple[str, str], ...]:
+    """The frozen models of the skills ``skill`` needs (or of ``names`` among them), read from
+    the run's models."""
     context = []
-    for name in skill.needs:
+    for name in skill.needs if names is None else names:
         try:
             model = skill_model.load(run_dir, name)
         except skill_model.ModelError:
@@ -235,13 +247,35 @@ def trial_context(run_dir: Path, skill: Skill) -> tuple[tuple[str, str], ...]:
     return tuple(context)
 
 
-def load_candidates(run_dir: Path, query: str) -> list[Candidate]:
-    """The experiences a :func:`candidate_query` selects from the run's log."""
+def generalize_phase(skill: Skill, run_dir: Path, *, seed: tuple[int, ...], budget: int) -> Phase:
+    """The generalize phase of the skill's model kind, with the log's candidates."""
+    query = candidate_query(skill)
+    if skill.model_kind == "nearest":
+        rows = _rows(run_dir, query)
+        n = len(skill.init_params) + len(skill.task_params)
+        candidates = [
+            NearestCandidate(r[0], Action.from_list(r[1]), tuple(r[2 : 2 + n]), r[2 + n])
+            for r in rows
+        ]
+        return GeneralizeNearest(
+            skill, seed=seed, budget=budget, candidates=candidates, query=query
+        )
+    return Generalize(
+        skill, seed=seed, budget=budget, candidates=load_candidates(run_dir, query), query=query
+    )
+
+
+def _rows(run_dir: Path, query: str) -> list[tuple]:
     con = connect(run_dir)
     try:
-        rows = con.execute(query).fetchall()
+        return con.execute(query).fetchall()
     finally:
         con.close()
+
+
+def load_candidates(run_dir: Path, query: str) -> list[Candidate]:
+    """The experiences a :func:`candidate_query` selects from the run's log."""
+    rows = _rows(run_dir, query)
     return [
         Candidate(tid, Action.from_list(action), value, spread)
         for tid, action, value, spread in rows
@@ -250,6 +284,13 @@ def load_candidates(run_dir: Path, query: str) -> list[Candidate]:
 
 def candidate_query(skill: Skill) -> str:
     """The SQL that selects the experiences a skill's model may be built from."""
+    if skill.model_kind == "nearest":
+        columns = ", ".join([*(f"init_{k}" for k in skill.init_params), *skill.task_params])
+        return (
+            f"SELECT trial_id, action, {columns}, measures['spread'] AS spread "
+            f"FROM experiences WHERE skill = '{skill.name}' AND success "
+            f"AND phase IN ('achieve', 'explore') ORDER BY trial_id"
+        )
     param = skill.task_params[0]
     lo, hi, _ = skill.explore_grid[param]
     return (

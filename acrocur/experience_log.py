@@ -59,6 +59,7 @@ EXPERIENCE_SCHEMA = pa.schema(
         ("steps", pa.int64()),
         ("wall_s", pa.float64()),
         ("context", pa.string()),  # digest of the models the trial called on; null: none
+        ("chain", pa.string()),  # an acrobatics trial's chain (JSON); null for other skills
     ]
 )
 LANDING_SCHEMA = pa.schema(
@@ -143,6 +144,7 @@ class ExperienceLog:
                     "steps": out.steps,
                     "wall_s": out.wall_s,
                     "context": context_digest(spec.context),
+                    "chain": spec.chain or None,
                 }
             )
         return pa.Table.from_pylist(rows, schema=EXPERIENCE_SCHEMA)
@@ -298,6 +300,7 @@ def _trial_from_row(
         init={} if r["init_speed"] is None else {"speed": r["init_speed"]},
         request={c: r[f"req_{c}"] for c in TASK_COLUMNS if r[f"req_{c}"] is not None},
         context=context,
+        chain=r.get("chain") or "",
     )
     out = TrialOutcome(
         trial_id=r["trial_id"],

@@ -14,14 +14,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from acrocur import morphology as morphology_mod
 from acrocur import replay as replay_mod
 from acrocur import run_folder, skill_model
+from acrocur.action import Action
 from acrocur.curriculum import (
     DEFAULT_PLAN,
     Curriculum,
-    candidate_query,
-    load_candidates,
+    generalize_phase,
     load_plan,
     select,
     trial_context,
@@ -31,14 +33,13 @@ from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
 from acrocur.phases.explore import Explore
-from acrocur.phases.generalize import Generalize
 from acrocur.progress import Progress
 from acrocur.run_folder import RunConfig, RunError
 from acrocur.runner import Runner, make_runner
 from acrocur.skills import make_skill, skill_class
 from acrocur.trial import TrialSpec
 
-DEFAULT_TRIALS = 2000
+DEFAULT_TRIALS = 20_000  # the paper: all skills in 20,000 trials
 DEFAULT_SEED = 1
 
 
@@ -48,7 +49,7 @@ class LearnResult:
     trials: int
     wall_s: float
     trials_per_s: float  # trials simulated by this call per second of wall time
-    models: dict[str, skill_model.ChainModel | None]
+    models: dict[str, skill_model.Model | None]
 
 
 def plan_run(
@@ -201,17 +202,18 @@ def query(
     skill_class(skill)  # an unknown skill is named as such, before any file is read
     doc, morph = open_run(run_dir)
     model = skill_model.load(run_dir, skill)
-    if model.param not in request:
-        raise RunError(f"a {skill} query needs --{model.param}")
-    value = request[model.param]
-    if not math.isfinite(value):
-        raise RunError(f"--{model.param} must be a finite number, got {value}")
-    action = model.action_for(value)
+    for param in model.params:
+        if param not in request:
+            raise RunError(f"a {skill} query needs --{param}")
+        if not math.isfinite(request[param]):
+            raise RunError(f"--{param} must be a finite number, got {request[param]}")
+    request = {k: request[k] for k in model.params}
+    action = model.answer(request)
     answer: dict[str, Any] = {
         "skill": skill,
         "request": dict(request),
-        "in_range": model.in_range(value),
-        "range": {model.param: list(model.verified) if model.verified else None},
+        "in_range": model.covers(request),
+        "range": model.range,
         "action": action.to_list(),
     }
     if simulate:
@@ -221,17 +223,61 @@ def query(
             skill,
             "query",
             action,
-            request=dict(request),
-            context=trial_context(run_dir, the_skill),
+            init={k: request[k] for k in the_skill.init_params},
+            request={k: request[k] for k in the_skill.task_params},
+            context=trial_context(run_dir, the_skill, the_skill.carried),
         )
         out, recorded = replay_mod.simulate(morph, doc["timestep"], spec, record=motion is not None)
         if motion is not None:
             motion.append(recorded)
-        params = the_skill.task_params
+        params = (*the_skill.init_params, *the_skill.task_params)
         answer["outcome"] = {
             "success": out.success,
             **{k: out.achieved[k] for k in params if k in out.achieved},
             "failure": out.failure,
+            "landings": len(out.landings),
+            "sim_time": out.sim_time,
+        }
+    return answer
+
+
+def query_chain(
+    run_dir: Path, seed: int | None, *, simulate: bool = False, motion: list | None = None
+) -> dict[str, Any]:
+    """A random acrobatics chain drawn with ``seed`` from the run's skill models; with
+    ``simulate``, its outcome too."""
+    if seed is None:
+        raise RunError("an acrobatics query needs --seed (which random chain to draw)")
+    doc, morph = open_run(run_dir)
+    skill = make_skill("acrobatics", morph)
+    skill.bind(trial_context(run_dir, skill))
+    context = trial_context(run_dir, skill, skill.carried)
+    try:
+        chain = skill.sample_chain(np.random.default_rng(seed))
+    except ValueError as e:
+        raise RunError(f"{run_dir}: {e}") from None
+    answer: dict[str, Any] = {
+        "skill": "acrobatics",
+        "seed": seed,
+        "chain": [{"skill": c["skill"], "request": {**c["init"], **c["request"]}} for c in chain],
+    }
+    if simulate:
+        spec = TrialSpec(
+            -1,
+            "acrobatics",
+            "query",
+            Action.from_list(chain[0]["action"]),
+            context=context,
+            chain=skill.chain_text(chain),
+        )
+        out, recorded = replay_mod.simulate(morph, doc["timestep"], spec, record=motion is not None)
+        if motion is not None:
+            motion.append(recorded)
+        answer["outcome"] = {
+            "success": out.success,
+            "failure": out.failure,
+            "landed": int(out.achieved.get("landed", 0)),
+            "on_target": int(out.achieved.get("on_target", 0)),
             "landings": len(out.landings),
             "sim_time": out.sim_time,
         }
@@ -256,6 +302,7 @@ def run_phase(
     log; generalize from the log's candidates, and writes the model."""
     doc, morph = open_run(run_dir)
     skill = make_skill(skill_name, morph)
+    skill.bind(trial_context(run_dir, skill))
     trials = trials or PHASE_DEFAULT_TRIALS[phase]
     batches = read_batches(run_dir)
     pairs = [(s, o) for specs, outs in batches.values() for s, o in zip(specs, outs, strict=True)]
@@ -284,7 +331,7 @@ def run_phase(
         summary += f", {len(p.archive)} cells filled"
     elif p.model is not None:
         skill_model.save(run_dir, p.model)
-        summary += f", verified range {p.model.verified}, reliability {p.model.reliability}"
+        summary += f", verified range {p.model.range}, reliability {p.model.reliability}"
     return summary
 
 
@@ -301,11 +348,10 @@ def _phase_by_hand(run_dir: Path, skill, phase: str, pairs, *, seed, trials: int
                 f"from; run acrocur achieve {run_dir} --skill {skill.name} first"
             )
         return Explore(skill, seed=seed, budget=trials, starts=successes)
-    query_sql = candidate_query(skill)
-    candidates = load_candidates(run_dir, query_sql)
-    if len(candidates) < 2:
+    p = generalize_phase(skill, run_dir, seed=seed, budget=trials)
+    if p.done:
         raise RunError(
             f"{run_dir} has too few successful {skill.name} trials to "
             f"generalize; run acrocur explore {run_dir} --skill {skill.name}"
         )
-    return Generalize(skill, seed=seed, budget=trials, candidates=candidates, query=query_sql)
+    return p

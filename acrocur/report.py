@@ -52,10 +52,10 @@ def build(run_dir: Path) -> dict[str, Any]:
         except skill_model.ModelError:
             entry.update(range=None, reliability=None, status="no model yet")
             continue
-        entry["range"] = {model.param: list(model.verified)} if model.verified else None
+        entry["range"] = model.range
         entry["reliability"] = model.reliability
         entry["validation_trials"] = model.validation.get("trials", 0)
-        entry["anchors"] = len(model.anchors)
+        entry["anchors"] = len(getattr(model, "anchors", None) or getattr(model, "points", []))
         entry["status"] = "learned" if model.verified else "no reliable range"
     span = (last - first).total_seconds() if first is not None else 0.0
     return {

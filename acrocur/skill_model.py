@@ -1,5 +1,10 @@
 """Skill models: the compact I × T → A mapping a skill's generalize phase fits.
 
+Two kinds: a :class:`ChainModel` along one task parameter (hop, flip), and a
+:class:`NearestModel` over several parameters, initial conditions included (hop-flip: speed,
+length, height). Both answer ``answer(request)`` with an action and say with ``covers(request)``
+whether the request lies in their verified range.
+
 A :class:`ChainModel` is a chain of *anchors*, stored experiences ordered by the task parameter
 they achieved (for hop: the steady speed). Between two neighbouring anchors a segment either
 *blends* — the request gets the action interpolated between theirs (linearly in durations and
@@ -22,6 +27,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from acrocur.action import Action, interpolate
 
@@ -54,6 +61,20 @@ class ChainModel:
     def __post_init__(self) -> None:
         self.anchors = sorted(self.anchors, key=lambda a: a.s)
         self._s = [a.s for a in self.anchors]
+
+    @property
+    def params(self) -> tuple[str, ...]:
+        return (self.param,)
+
+    @property
+    def range(self) -> dict[str, list[float]] | None:
+        return {self.param: list(self.verified)} if self.verified else None
+
+    def answer(self, request: dict[str, float]) -> Action:
+        return self.action_for(request[self.param])
+
+    def covers(self, request: dict[str, float]) -> bool:
+        return self.in_range(request[self.param])
 
     @property
     def span(self) -> tuple[float, float]:
@@ -139,11 +160,147 @@ class ChainModel:
         )
 
 
+@dataclass(frozen=True)
+class Point:
+    values: tuple[float, ...]  # the parameters its trial had, in the model's ``params`` order
+    action: Action
+    trial_id: int
+
+
+@dataclass
+class NearestModel:
+    """The stored success nearest a request, in units of each parameter's ``scale``.
+
+    A request gets exactly the action of one experience: with the archive dense enough that a
+    request's nearest success lies within tolerance, it is right there by construction, and
+    no blend can leave the manifold of successes (where a hop-flip's success is a thin sheet
+    in a 15-dimensional action space, blending two of them mostly falls)."""
+
+    skill: str
+    params: tuple[str, ...]  # initial-condition parameters first, then the task parameters
+    scales: dict[str, float]  # distance unit of each parameter, in its unit
+    points: list[Point]
+    verified: dict[str, tuple[float, float]] | None = None  # the box the validation supports
+    reliability: float | None = None
+    validation: dict[str, Any] = field(default_factory=dict)
+    query: str = ""
+    tolerance: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.params = tuple(self.params)
+        self.points = sorted(self.points, key=lambda p: p.trial_id)
+        self._x = np.array([p.values for p in self.points], dtype=float).reshape(
+            len(self.points), len(self.params)
+        )
+        self._scale = np.array([self.scales[k] for k in self.params], dtype=float)
+
+    @property
+    def range(self) -> dict[str, list[float]] | None:
+        return {k: list(v) for k, v in self.verified.items()} if self.verified else None
+
+    def nearest(self, request: dict[str, float]) -> Point:
+        q = np.array([request[k] for k in self.params], dtype=float)
+        d2 = (((self._x - q) / self._scale) ** 2).sum(axis=1)
+        return self.points[int(d2.argmin())]  # ties: the earliest trial
+
+    def answer(self, request: dict[str, float]) -> Action:
+        return self.nearest(request).action
+
+    def covers(self, request: dict[str, float]) -> bool:
+        return self.verified is not None and all(
+            lo <= request[k] <= hi for k, (lo, hi) in self.verified.items()
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "nearest",
+            "skill": self.skill,
+            "params": list(self.params),
+            "scales": self.scales,
+            "range": self.range or {},
+            "reliability": self.reliability,
+            "tolerance": self.tolerance,
+            "validation": self.validation,
+            "query": self.query,
+            "trial_ids": [p.trial_id for p in self.points],
+            "points": [
+                {"values": list(p.values), "trial_id": p.trial_id, "action": p.action.to_list()}
+                for p in self.points
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> NearestModel:
+        rng = d.get("range") or None
+        return cls(
+            skill=d["skill"],
+            params=tuple(d["params"]),
+            scales=d["scales"],
+            points=[
+                Point(tuple(p["values"]), Action.from_list(p["action"]), p["trial_id"])
+                for p in d["points"]
+            ],
+            verified={k: tuple(v) for k, v in rng.items()} if rng else None,
+            reliability=d.get("reliability"),
+            validation=d.get("validation", {}),
+            query=d.get("query", ""),
+            tolerance=d.get("tolerance", {}),
+        )
+
+
+@dataclass
+class ChainReliability:
+    """What the acrobatics skill learns: how reliably random chains of the skills succeed.
+
+    It answers no request of its own (a chain is drawn from the chained skills' models); its
+    "range" is empty and its reliability is the share of chains that succeeded."""
+
+    skill: str
+    skills: list[str]  # the skills its chains were drawn from
+    reliability: float | None
+    validation: dict[str, Any] = field(default_factory=dict)
+    trial_ids: list[int] = field(default_factory=list)
+    params: tuple[str, ...] = ()
+    range: dict[str, list[float]] = field(default_factory=dict)
+
+    @property
+    def verified(self) -> dict | None:
+        return {} if self.reliability is not None else None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "acrobatics",
+            "skill": self.skill,
+            "skills": self.skills,
+            "range": {},
+            "reliability": self.reliability,
+            "validation": self.validation,
+            "trial_ids": self.trial_ids,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ChainReliability:
+        return cls(
+            d["skill"], d["skills"], d.get("reliability"), d.get("validation", {}), d["trial_ids"]
+        )
+
+
+Model = ChainModel | NearestModel | ChainReliability
+
+
+def model_from_dict(d: dict[str, Any]) -> Model:
+    kinds = {"chain": ChainModel, "nearest": NearestModel, "acrobatics": ChainReliability}
+    kind = d.get("kind", "chain")
+    if kind not in kinds:
+        raise ModelError(f"unknown model kind {kind!r}")
+    return kinds[kind].from_dict(d)
+
+
 def model_path(run_dir: Path, skill: str) -> Path:
     return Path(run_dir) / MODELS / f"{skill}.json"
 
 
-def save(run_dir: Path, model: ChainModel) -> Path:
+def save(run_dir: Path, model: Model) -> Path:
     path = model_path(run_dir, model.skill)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -152,7 +309,7 @@ def save(run_dir: Path, model: ChainModel) -> Path:
     return path
 
 
-def load(run_dir: Path, skill: str) -> ChainModel:
+def load(run_dir: Path, skill: str) -> Model:
     path = model_path(run_dir, skill)
     if not path.is_file():
         raise ModelError(
@@ -160,6 +317,6 @@ def load(run_dir: Path, skill: str) -> ChainModel:
             f"acrocur learn {run_dir} --skills {skill})"
         )
     try:
-        return ChainModel.from_dict(json.loads(path.read_text()))
+        return model_from_dict(json.loads(path.read_text()))
     except (json.JSONDecodeError, KeyError, TypeError) as e:
         raise ModelError(f"{path}: not a readable model ({e})") from None

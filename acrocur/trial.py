@@ -25,6 +25,9 @@ class TrialSpec:
     # The frozen models of the skills the trial calls on, (skill, model JSON) pairs: a flip's
     # recovery hops use the run's hop model. Logged by digest (experience_log.py).
     context: tuple[tuple[str, str], ...] = ()
+    # An acrobatics trial's chain: JSON of [{"skill", "init", "request", "action"}, ...]; the
+    # other skills' trials have none.
+    chain: str = ""
 
     def model_json(self, skill: str) -> str:
         for name, text in self.context:

@@ -1,7 +1,9 @@
 """Achieve: from the hand-made seed action, search for a first successful trial.
 
-The seed is tried first, alone. If it fails, CMA-ES (the ``cma`` package) searches the skill's
-unit cube around it, minimising the skill's achieve score (for hop: fewer landings before the
+The seed is tried first, alone (a skill that starts from what an earlier one learned tries all
+its candidates, a hop-flip every anchor of the flip). If it fails, CMA-ES (the ``cma`` package)
+searches the skill's genome (the action's unit cube, then any initial-condition parameters)
+around the best of them, minimising the skill's achieve score (for hop: fewer landings before the
 fall is worse), restarting wider around the seed when it stalls. The phase ends at the first
 success inside explore's grid (a hop backwards is no start for hops forward), or when its
 budget is spent.
@@ -30,10 +32,11 @@ POPSIZE = 16
 class Achieve(Phase):
     name = "achieve"
 
-    def __init__(self, skill: Skill, *, seed: tuple[int, ...], budget: int, start=None):
+    def __init__(self, skill: Skill, *, seed: tuple[int, ...], budget: int):
         super().__init__(seed=seed, budget=budget)
         self.skill = skill
-        self.start = start if start is not None else skill.seed_action()
+        self.candidates = skill.seed_candidates()  # (action, init) pairs, tried first
+        self.start = skill.to_genome(*self.candidates[0])  # where CMA-ES starts
         self.successes: list[tuple[TrialSpec, TrialOutcome]] = []
         self._es = None
         self._restarts = 0
@@ -45,14 +48,14 @@ class Achieve(Phase):
 
     def ask(self, batch: int) -> list[Draft]:
         if self.used == 0:
-            return [Draft(self.start)]
+            return [Draft(a, init=dict(i)) for a, i in self.candidates[: self.remaining]]
         if self._es is None or self._es.stop():
             # (re)start; each restart searches wider around the seed (IPOP-like)
             rng = np.random.default_rng([*self.seed, self._restarts])
             sigma = SIGMA0 * 2**self._restarts
             self._restarts += 1
             self._es = cma.CMAEvolutionStrategy(
-                self.skill.space.to_unit(self.start),
+                self.start,
                 min(sigma, 0.3),
                 {
                     "bounds": [0.0, 1.0],
@@ -64,12 +67,21 @@ class Achieve(Phase):
             )
         n = min(POPSIZE, self.remaining)
         self._asked = list(self._es.ask())
-        return [Draft(self.skill.space.from_unit(x)) for x in self._asked[:n]]
+        drafts = []
+        for x in self._asked[:n]:
+            action, init = self.skill.from_genome(x)
+            drafts.append(Draft(action, init=init))
+        return drafts
 
     def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
         for spec, out in zip(specs, outcomes, strict=True):
             # a first success explore can start from: one inside its grid
             if out.success and self.skill.descriptor(out) is not None:
                 self.successes.append((spec, out))
-        if self._es is not None and len(outcomes) == len(self._asked):
+        if self._es is None:
+            # the candidates: CMA-ES starts from the best of them
+            scores = [self.skill.achieve_score(o) for o in outcomes]
+            best = min(range(len(scores)), key=lambda i: (scores[i], i))
+            self.start = self.skill.to_genome(specs[best].action, specs[best].init)
+        elif len(outcomes) == len(self._asked):
             self._es.tell(self._asked, [self.skill.achieve_score(o) for o in outcomes])

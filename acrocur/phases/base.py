@@ -24,6 +24,7 @@ class Draft:
     action: Action
     init: dict[str, float] = field(default_factory=dict)
     request: dict[str, float] = field(default_factory=dict)
+    chain: str = ""  # an acrobatics trial's chain (JSON)
 
 
 class Phase(ABC):

@@ -44,7 +44,7 @@ EDGE_CELLS = 3  # cells from each edge, along each dimension, that count as near
 
 @dataclass(frozen=True)
 class Elite:
-    x: np.ndarray  # (dim,) unit-cube coordinates
+    x: np.ndarray  # (dim,) genome: the action's unit-cube coordinates, then the init ones
     quality: float
     trial_id: int
     descriptor: tuple[float, ...]
@@ -139,7 +139,12 @@ class Explore(Phase):
         n = min(BATCH, self.remaining)
         xs: list[np.ndarray] = []
         self._plan = []
-        for emitter in self._open_emitters():
+        emitters = self._open_emitters()
+        if len(emitters) * EMITTER_POPSIZE > n:
+            # more than a batch holds (a grid of several dimensions): they take turns
+            turn = batch % len(emitters)
+            emitters = emitters[turn:] + emitters[:turn]
+        for emitter in emitters:
             if len(xs) + EMITTER_POPSIZE > n:
                 break
             elite = self._frontier(emitter)
@@ -156,7 +161,11 @@ class Explore(Phase):
             xs.append(parent.x + rng.normal(0.0, sigma, parent.x.shape))
         if mutations:
             self._plan.append((None, mutations))
-        return [Draft(self.skill.space.from_unit(np.clip(x, 0.0, 1.0))) for x in xs]
+        drafts = []
+        for x in xs:
+            action, init = self.skill.from_genome(np.clip(x, 0.0, 1.0))
+            drafts.append(Draft(action, init=init))
+        return drafts
 
     def _edge_cells(self, cells: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
         """Cells among the ``EDGE_CELLS`` outermost filled ones along some dimension."""
@@ -213,5 +222,5 @@ class Explore(Phase):
         held = self.archive.get(key)
         if held is None or quality > held.quality:
             self.archive[key] = Elite(
-                self.skill.space.to_unit(spec.action), quality, spec.trial_id, descriptor
+                self.skill.to_genome(spec.action, spec.init), quality, spec.trial_id, descriptor
             )

@@ -7,15 +7,19 @@ derived from the body rather than fixed.
 
 from __future__ import annotations
 
+import json
 import math
 from abc import ABC, abstractmethod
-from typing import ClassVar
+from typing import Any, ClassVar
+
+import numpy as np
 
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
 from acrocur.model import hip_inertia
 from acrocur.morphology import Morphology
 from acrocur.simulator import Episode, Simulator
+from acrocur.skill_model import model_from_dict
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
 GRAVITY = 9.81  # m/s²
@@ -49,6 +53,15 @@ class Skill(ABC):
     # Explore's steps in the unit cube, as a share of its defaults: a skill whose successes lie
     # on a thin manifold (a flip) needs smaller ones.
     explore_scale: ClassVar[float] = 1.0
+    # The needed models that travel with every trial spec (None: all of them). Acrobatics needs
+    # every skill's model to draw its chains, but its trials carry their actions and call on
+    # hop alone.
+    carried: ClassVar[tuple[str, ...] | None] = None
+    # The model its generalize phase fits: "chain" (one task parameter, validated with a third
+    # of the skill's trials) or "nearest" (several parameters, from the archive).
+    model_kind: ClassVar[str] = "chain"
+    # Share of the skill's budget spent validating its model (paper: a third for hop and flip).
+    validation_share: ClassVar[float] = 1 / 3
 
     def __init__(self, morph: Morphology):
         self.morph = morph
@@ -56,6 +69,60 @@ class Skill(ABC):
         # and bounds written in them mean the same motion on a body of other proportions.
         self.tau = math.sqrt(morph.body.length / GRAVITY)  # s
         self.inertia = hip_inertia(morph)  # kg·m²
+        self._models: dict[str, tuple[str, Any]] = {}  # skill -> (model JSON, parsed model)
+
+    # --- the models of the skills this one calls on ----------------------------------------
+    def model_of(self, spec: TrialSpec, name: str):
+        """The frozen ``name`` model the spec carries, parsed once per model text."""
+        text = spec.model_json(name)
+        held = self._models.get(name)
+        if held is None or held[0] != text:
+            held = (text, model_from_dict(json.loads(text)))
+            self._models[name] = held
+        return held[1]
+
+    def bind(self, context: tuple[tuple[str, str], ...]) -> None:
+        """Take the frozen models a run's trials of this skill will carry: seeds and the init
+        parameters' ranges may be derived from them (a hop-flip starts from the flip)."""
+        for name, text in context:
+            self._models[name] = (text, model_from_dict(json.loads(text)))
+
+    def bound(self, name: str):
+        """A model taken by :meth:`bind`."""
+        try:
+            return self._models[name][1]
+        except KeyError:
+            raise KeyError(f"{self.name} was not given a {name} model") from None
+
+    # --- the genome the searches move in: the action's unit cube, then the init parameters -
+    def init_space(self) -> dict[str, tuple[float, float]]:
+        """The range of each initial-condition parameter, in its unit (none by default)."""
+        return {}
+
+    def to_genome(self, action: Action, init: dict[str, float]) -> np.ndarray:
+        x = self.space.to_unit(action)
+        box = self.init_space()
+        if not box:
+            return x
+        u = [(init[k] - lo) / (hi - lo) for k, (lo, hi) in box.items()]
+        return np.concatenate([x, np.clip(u, 0.0, 1.0)])
+
+    def from_genome(self, x: np.ndarray) -> tuple[Action, dict[str, float]]:
+        x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+        n = self.space.dim
+        init = {
+            k: float(lo + u * (hi - lo))
+            for u, (k, (lo, hi)) in zip(x[n:], self.init_space().items(), strict=True)
+        }
+        return self.space.from_unit(x[:n]), init
+
+    def seed_init(self) -> dict[str, float]:
+        """The initial conditions the seed action is first tried from."""
+        return {}
+
+    def seed_candidates(self) -> list[tuple[Action, dict[str, float]]]:
+        """(action, init) pairs the achieve phase tries first: the seed, by default."""
+        return [(self.seed_action(), self.seed_init())]
 
     def _kp(self, omega: float) -> float:
         """N·m/rad giving the hip a natural frequency ``omega`` (rad/s)."""

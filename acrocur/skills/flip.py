@@ -1,5 +1,6 @@
 """Flip: from rest, one action throws the figure through a full turn onto its foot; then
-``RECOVERY_HOPS`` hops with the run's hop model, at the recovery speed R(s) of the landing.
+``RECOVERY_HOPS`` hops with the run's hop model, at the recovery speed R(s) of the landing
+(the stages: ``skills/sequence.py``).
 
 The task parameter is the flip's length, from the foot at take-off to the foot at landing:
 
@@ -8,29 +9,24 @@ The task parameter is the flip's length, from the foot at take-off to the foot a
 A flip trial succeeds when the flight turns the figure by one full turn (|Δpitch| within
 ``FULL_TURN_SLACK`` of 2π, either way round), lands on the foot, and every recovery hop lands on
 the foot too; a failure names its stage (``fall:leg in recovery hop 1``, ``fall:body in the
-flip``, ``no full turn``). Its measures also give the flip's peak height αh (the figure's
-highest point in the flight, m), the turn (rad), the recovery speed (m/s) and ``spread``, the
-standard deviation of the recovery hops' speeds (m/s): how calmly the figure hops on, the
-anchor cost the model's chain weighs, as hop's spread.
+flip``, ``no full turn in the flip``). Its measures also give the flip's peak height αh (the
+figure's highest point in the flight, m), the turn (rad), the recovery speed (m/s) and
+``spread``, the standard deviation of the recovery hops' speeds (m/s): how calmly the figure
+hops on, the anchor cost the model's chain weighs, as hop's spread.
 """
 
 from __future__ import annotations
 
-import json
 import math
-
-import numpy as np
 
 from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
-from acrocur.recovery import RECOVERY_HOPS, recovery_speed
 from acrocur.simulator import Simulator
-from acrocur.skill_model import ChainModel
 from acrocur.skills.base import Skill, landing_records
+from acrocur.skills.sequence import FULL_TURN_SLACK, Sequence, Stage
 from acrocur.trial import TrialOutcome, TrialSpec
 
-FULL_TURN_SLACK = 0.8  # rad: a flip turns 2π ± this before it lands
-NO_FULL_TURN = "no full turn"
+__all__ = ["FULL_TURN_SLACK", "Flip"]
 
 
 class Flip(Skill):
@@ -44,10 +40,6 @@ class Flip(Skill):
     # 2,000-trial flip (seed 1), scale 1.0 / 0.4 / 0.2 gave verified lengths 2.16–2.45 /
     # 1.43–2.18 / 1.75–2.10 m.
     explore_scale = 0.4
-
-    def __init__(self, morph):
-        super().__init__(morph)
-        self._hop: tuple[str, ChainModel] | None = None
 
     @property
     def space(self) -> ActionSpace:
@@ -75,49 +67,23 @@ class Flip(Skill):
             )
         )
 
-    def hop_model(self, spec: TrialSpec) -> ChainModel:
-        """The hop model the spec carries, parsed once per model."""
-        text = spec.model_json("hop")
-        if self._hop is None or self._hop[0] != text:
-            self._hop = (text, ChainModel.from_dict(json.loads(text)))
-        return self._hop[1]
-
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
-        hop = self.hop_model(spec)
+        seq = Sequence(
+            [Stage("skill", "the flip", action=spec.action), *Sequence.recovery()],
+            self.model_of(spec, "hop"),
+        )
         sim.reset(*sim.rest_state())
         start_pitch = sim.physics.state().pitch
-        turn: dict[str, float] = {}
-
-        def controller(landing, k):
-            if k == 0:
-                return spec.action
-            if k == 1:
-                turn["rot"] = landing.state.pitch - start_pitch
-                if abs(abs(turn["rot"]) - 2 * math.pi) > FULL_TURN_SLACK:
-                    return None
-                turn["speed"] = recovery_speed(hop, landing.state)
-            return hop.action_for(turn["speed"]) if k <= RECOVERY_HOPS else None
-
-        ep = sim.run(controller, track_height=True)
-        achieved: dict[str, float] = {}
-        if ep.landings:
-            first = ep.landings[0]
-            achieved = {
-                "length": first.state.foot_x - first.takeoff_foot_x,
-                "height": first.peak_height,
-                "turn": turn["rot"],
-            }
-            if "speed" in turn:
-                achieved["recovery_speed"] = turn["speed"]
-                achieved["spread"] = _recovery_spread(ep.landings)
+        ep = seq.run(sim)
+        (flip,) = seq.skill_results(ep)
+        if flip.landed:
+            achieved = {"length": flip.length, "height": flip.height, "turn": flip.turn}
+            if flip.full_turn:
+                achieved["recovery_speed"] = flip.recovery_speed
+                achieved["spread"] = flip.spread
         else:
             achieved = {"turn": ep.end.pitch - start_pitch}
-        if not ep.completed:
-            failure = f"{ep.reason} in {_stage(len(ep.landings))}"
-        elif "speed" not in turn:
-            failure = NO_FULL_TURN
-        else:
-            failure = None
+        failure = seq.failure(ep)
         return TrialOutcome(
             trial_id=spec.trial_id,
             success=failure is None,
@@ -142,19 +108,3 @@ class Flip(Skill):
 
     def quality(self, outcome: TrialOutcome) -> float:
         return -outcome.achieved["spread"]
-
-
-def _stage(landed: int) -> str:
-    """Where a flip trial was when it ended, from the landings before: the trial row says
-    whether the flip itself or which recovery hop failed."""
-    return "the flip" if landed == 0 else f"recovery hop {landed}"
-
-
-def _recovery_spread(landings) -> float:
-    """m/s: the standard deviation of the recovery hops' COM speeds (0 with fewer than 3)."""
-    states = [L.state for L in landings[1:]]
-    if len(states) < 3:
-        return 0.0
-    x = np.array([s.com_x for s in states])
-    t = np.array([s.time for s in states])
-    return float(np.std(np.diff(x) / np.diff(t)))

@@ -1,0 +1,179 @@
+"""Generalize for a skill of several parameters (hop-flip, hop-roll): a nearest-success model.
+
+1. **Choose.** The candidates are the skill's successes in the log (a DuckDB query: initial
+   speed, length, height, spread). The parameter space is cut into cells of ``THIN`` × each
+   parameter's tolerance; each cell keeps its steadiest success (lowest spread). A request gets
+   the action of the success nearest it, distances in units of the tolerances
+   (:class:`~acrocur.skill_model.NearestModel`).
+2. **Validate** (the phase's whole budget; the paper spends none here, see docs/decisions.md):
+   the first half of the trials asks uniform random requests over the box the points span;
+   the widest box (by volume, in units of the paper's ranges) in which at least ``RELIABILITY``
+   of them succeeded within tolerance is chosen; the second half asks uniform requests inside
+   that box. The verified box is then the widest inside the chosen one that all the trials in
+   it support, and the reliability is the success share of the requests in it.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from acrocur.action import Action
+from acrocur.phases.base import Draft, Phase
+from acrocur.skill_model import NearestModel, Point
+from acrocur.skills.base import Skill
+from acrocur.trial import TrialOutcome, TrialSpec
+
+THIN = 0.5  # cell of the model's points, in tolerances of each parameter
+ROUND = 64  # validation trials per batch
+RELIABILITY = 0.9  # the bar of spec §9
+CUTS = 9  # candidate box edges per parameter: quantiles of the requests
+MIN_INSIDE = 20  # validation requests a box must hold to be judged
+
+
+@dataclass(frozen=True)
+class Candidate:
+    trial_id: int
+    action: Action
+    values: tuple[float, ...]  # in the order of (init params, task params)
+    spread: float
+
+
+class GeneralizeNearest(Phase):
+    name = "generalize"
+
+    def __init__(
+        self,
+        skill: Skill,
+        *,
+        seed: tuple[int, ...],
+        budget: int,
+        candidates: Sequence[Candidate],
+        query: str = "",
+    ):
+        super().__init__(seed=seed, budget=budget)
+        self.skill = skill
+        self.params = (*skill.init_params, *skill.task_params)
+        self.tol = {k: skill.tolerance[k] for k in self.params}
+        self.model = self._thin(candidates, query) if candidates else None
+        self.choose_n = budget // 2
+        self.results: list[tuple[tuple[float, ...], bool]] = []
+        self.box: dict[str, tuple[float, float]] | None = None
+        if self.model is not None:
+            x = self.model._x
+            self.box = {
+                k: (float(x[:, i].min()), float(x[:, i].max())) for i, k in enumerate(self.params)
+            }
+
+    @property
+    def done(self) -> bool:
+        return super().done or self.model is None
+
+    def _thin(self, candidates: Sequence[Candidate], query: str) -> NearestModel:
+        cells: dict[tuple[int, ...], Candidate] = {}
+        width = np.array([THIN * self.tol[k] for k in self.params])
+        for c in sorted(candidates, key=lambda c: (c.spread, c.trial_id)):
+            key = tuple(np.floor(np.array(c.values) / width).astype(int).tolist())
+            cells.setdefault(key, c)
+        points = [Point(c.values, c.action, c.trial_id) for c in cells.values()]
+        return NearestModel(
+            self.skill.name,
+            self.params,
+            dict(self.tol),
+            points,
+            query=query,
+            tolerance=dict(self.tol),
+        )
+
+    def ask(self, batch: int) -> list[Draft]:
+        rng = self.rng(batch)
+        left = self.choose_n - self.used if self.used < self.choose_n else self.remaining
+        n = min(ROUND, left)
+        lo = np.array([self.box[k][0] for k in self.params])
+        hi = np.array([self.box[k][1] for k in self.params])
+        drafts = []
+        for u in rng.uniform(lo, hi, size=(n, len(self.params))):
+            values = {k: float(v) for k, v in zip(self.params, u, strict=True)}
+            init = {k: values[k] for k in self.skill.init_params}
+            request = {k: values[k] for k in self.skill.task_params}
+            drafts.append(Draft(self.model.answer(values), init=init, request=request))
+        return drafts
+
+    def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
+        for spec, out in zip(specs, outcomes, strict=True):
+            values = {**spec.init, **spec.request}
+            ok = out.success and all(
+                abs(out.achieved.get(k, np.inf) - spec.request[k]) <= self.tol[k]
+                for k in self.skill.task_params
+            )
+            self.results.append((tuple(values[k] for k in self.params), ok))
+        if self.used == self.choose_n:  # the choosing half is in: the box for the second
+            self.box = self._widest(self.box) or self.box
+        if self.remaining <= 0:
+            self._conclude()
+
+    def _widest(
+        self, within: dict[str, tuple[float, float]]
+    ) -> dict[str, tuple[float, float]] | None:
+        """The widest box inside ``within`` in which ≥ RELIABILITY of the requests succeeded."""
+        if not self.results:
+            return None
+        x = np.array([v for v, _ in self.results])
+        ok = np.array([o for _, o in self.results])
+        keep = np.all(
+            [
+                (x[:, i] >= within[k][0]) & (x[:, i] <= within[k][1])
+                for i, k in enumerate(self.params)
+            ],
+            axis=0,
+        )
+        x, ok = x[keep], ok[keep]
+        if len(x) < MIN_INSIDE:
+            return None
+        paper = self.skill.paper_range
+        per_dim = []  # for each parameter: (edges, inside matrix, normalised widths)
+        for i, k in enumerate(self.params):
+            cuts = np.unique(np.quantile(x[:, i], np.linspace(0, 1, CUTS)))
+            pairs = [(a, b) for a, b in itertools.combinations(cuts, 2)]
+            inside = np.array([(x[:, i] >= a) & (x[:, i] <= b) for a, b in pairs])
+            unit = np.ptp(paper[k]) if k in paper else 1.0
+            per_dim.append((pairs, inside, np.array([(b - a) / unit for a, b in pairs])))
+        best, best_volume = None, -1.0
+        for combo in itertools.product(*[range(len(p[0])) for p in per_dim]):
+            volume = float(np.prod([per_dim[d][2][j] for d, j in enumerate(combo)]))
+            if volume <= best_volume:
+                continue
+            mask = np.logical_and.reduce([per_dim[d][1][j] for d, j in enumerate(combo)])
+            n = int(mask.sum())
+            if n >= MIN_INSIDE and ok[mask].sum() >= RELIABILITY * n:
+                best, best_volume = combo, volume
+        if best is None:
+            return None
+        return {
+            k: tuple(float(v) for v in per_dim[d][0][j])
+            for d, (k, j) in enumerate(zip(self.params, best, strict=True))
+        }
+
+    def _conclude(self) -> None:
+        m = self.model
+        box = self._widest(self.box)
+        x = np.array([v for v, _ in self.results])
+        ok = np.array([o for _, o in self.results])
+        if box is None:
+            m.verified, m.reliability = None, 0.0
+            inside = np.zeros(len(x), dtype=bool)
+        else:
+            inside = np.logical_and.reduce(
+                [(x[:, i] >= box[k][0]) & (x[:, i] <= box[k][1]) for i, k in enumerate(self.params)]
+            )
+            m.verified = box
+            m.reliability = float(ok[inside].mean())
+        m.validation = {
+            "trials": len(self.results),
+            "in_range": int(inside.sum()),
+            "successes": int(ok.sum()),
+            "points": len(m.points),
+        }

@@ -1,0 +1,148 @@
+"""Acrobatics: a random chain of flips, hop-flips and hop-rolls, recovery hops between (spec §5).
+
+A chain of ``CHAIN_LENGTH`` skills is drawn from the run's learned models: each skill with a
+verified range, its parameters uniform in that range, its action the model's answer. A flip
+starts from rest, so it may open a chain only; each hop-flip or hop-roll is done as it was
+learned, after ``PRE_HOPS`` hops at its speed αv; between the recovery hops of the skill before
+and those, ``RAMP_HOPS`` hops change the speed evenly (a jump from a 1.9 m/s recovery to a
+slow hop falls). A chain succeeds when every stage lands on its foot and every skill turns
+fully; its measures say how many skills landed (``landed``) and how many came within
+tolerance of their request (``on_target``), and each skill's length and height (``length_1``,
+``height_1``, …).
+
+The trial's spec carries the chain with the actions as drawn (``TrialSpec.chain``), so a row
+replays without the models.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+from acrocur.action import Action
+from acrocur.action_space import ActionSpace
+from acrocur.simulator import Simulator
+from acrocur.skills.base import Skill, landing_records
+from acrocur.skills.from_hop import PRE_HOPS
+from acrocur.skills.sequence import Sequence, Stage
+from acrocur.trial import TrialOutcome, TrialSpec
+
+CHAIN_LENGTH = 5  # skills per chain (spec §9: random chains of 5 skills)
+CHAINED = ("flip", "hop-flip", "hop-roll")
+RAMP_HOPS = 3  # hops between one skill's recovery and the next one's hops at αv
+ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from their start
+
+
+class Acrobatics(Skill):
+    name = "acrobatics"
+    task_params = ()
+    needs = ("hop", "flip", "hop-flip", "hop-roll")
+    carried = ("hop",)
+    explore_grid: dict = {}
+    tolerance: dict = {}
+    paper_range: dict = {}
+    model_kind = "chains"
+    validation_share = 0.0  # every trial measures the chaining; none fits anything
+
+    @property
+    def space(self) -> ActionSpace:
+        raise NotImplementedError("acrobatics has no action space: it chains other skills'")
+
+    def seed_action(self) -> Action:
+        raise NotImplementedError("acrobatics has no seed: it chains other skills' actions")
+
+    def achieve_score(self, outcome: TrialOutcome) -> float:
+        return -float(outcome.achieved.get("landed", 0))
+
+    def quality(self, outcome: TrialOutcome) -> float:
+        return float(outcome.achieved.get("on_target", 0))
+
+    # --- chains ----------------------------------------------------------------------------
+    def chainable(self) -> list[str]:
+        """The chained skills whose bound models have a verified range."""
+        return [n for n in CHAINED if n in self._models and self.bound(n).range]
+
+    def sample_chain(self, rng: np.random.Generator, n: int = CHAIN_LENGTH) -> list[dict]:
+        """A random chain of ``n`` skills from the bound models: [{skill, init, request,
+        action}], parameters uniform in each model's verified range."""
+        usable = self.chainable()
+        later = [s for s in usable if s != "flip"]
+        if not later:
+            raise ValueError("no hop-flip or hop-roll model with a verified range to chain")
+        chain = []
+        for i in range(n):
+            pool = usable if i == 0 else later
+            name = pool[int(rng.integers(len(pool)))]
+            model = self.bound(name)
+            values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in model.range.items()}
+            skill_init = ("speed",) if name != "flip" else ()
+            chain.append(
+                {
+                    "skill": name,
+                    "init": {k: values[k] for k in skill_init},
+                    "request": {k: v for k, v in values.items() if k not in skill_init},
+                    "action": model.answer(values).to_list(),
+                }
+            )
+        return chain
+
+    @staticmethod
+    def chain_text(chain: list[dict]) -> str:
+        return json.dumps(chain, sort_keys=True)
+
+    def stages(self, chain: list[dict[str, Any]]) -> list[Stage]:
+        stages: list[Stage] = []
+        for i, link in enumerate(chain):
+            label = f"{link['skill']} #{i + 1}"
+            if link["skill"] != "flip":
+                speed = link["init"]["speed"]
+                if i > 0:  # from the recovery hops' speed to this skill's, a step at a time
+                    stages += Sequence.ramp(speed, RAMP_HOPS, before=label)
+                stages += Sequence.hops(speed, PRE_HOPS, before=label)
+            stages.append(
+                Stage(
+                    "skill",
+                    f"the {label}",
+                    action=Action.from_list(link["action"]),
+                    body_contact=link["skill"] in ROLLS,
+                    from_start=link["skill"] in ROLLS,
+                )
+            )
+            stages += Sequence.recovery(after=label)
+        return stages
+
+    def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
+        chain = json.loads(spec.chain)
+        seq = Sequence(self.stages(chain), self.model_of(spec, "hop"))
+        sim.reset(*sim.rest_state())
+        ep = seq.run(sim)
+        results = seq.skill_results(ep)
+        achieved: dict[str, float] = {"skills": float(len(chain))}
+        landed = on_target = 0
+        for i, (link, r) in enumerate(zip(chain, results, strict=True), start=1):
+            if not (r.landed and r.full_turn):
+                continue
+            landed += 1
+            achieved[f"length_{i}"], achieved[f"height_{i}"] = r.length, r.height
+            tol = _tolerance(link["skill"])
+            got = {"length": r.length, "height": r.height}
+            on_target += all(abs(got[k] - v) <= tol[k] for k, v in link["request"].items())
+        achieved.update(landed=float(landed), on_target=float(on_target))
+        failure = seq.failure(ep)
+        return TrialOutcome(
+            trial_id=spec.trial_id,
+            success=failure is None,
+            failure=failure,
+            achieved=achieved,
+            landings=landing_records(ep),
+            sim_time=ep.time,
+            steps=ep.steps,
+        )
+
+
+def _tolerance(skill: str) -> dict[str, float]:
+    from acrocur.skills import skill_class  # the registry imports this module
+
+    return skill_class(skill).tolerance

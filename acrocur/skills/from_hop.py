@@ -1,0 +1,108 @@
+"""Skills done from a hop (hop-flip, hop-roll): ``PRE_HOPS`` hops at the speed αv, the skill's
+action at the next landing, then ``RECOVERY_HOPS`` recovery hops (spec §5).
+
+The initial-condition parameter is the hop speed αv (I), asked of the run's hop model; the task
+parameters are the skill's length αl and height αh (T, see ``skills/sequence.py``). A trial
+succeeds when every hop before lands on the foot, the skill turns the figure by one full turn
+and lands on the foot, and every recovery hop lands too; a failure names its stage (``fall:body
+in the hop-flip``, ``no full turn in the hop-roll``, ``fall:leg in recovery hop 2``).
+
+Measures: ``speed`` (the αv asked), ``approach_speed`` (the COM speed over hops 2–5, m/s: what
+the hops before reached), ``length``, ``height``, ``turn`` (rad), ``recovery_speed`` and
+``spread`` (m/s) as for the flip.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+from acrocur.action import Action
+from acrocur.simulator import Simulator
+from acrocur.skills.base import Skill, landing_records
+from acrocur.skills.sequence import Sequence, Stage
+from acrocur.trial import TrialOutcome, TrialSpec
+
+PRE_HOPS = 5  # hops at αv before the skill (spec §5)
+BACKWARD_COST = 10.0  # what an achieve score charges per metre travelled backwards
+
+
+class FromHop(Skill):
+    """What hop-flip and hop-roll share; a subclass gives its space, seed and body rule."""
+
+    init_params = ("speed",)
+    task_params = ("length", "height")
+    model_kind = "nearest"
+    # The paper's generalize phase for these skills uses no new trials; acrocur spends this
+    # share on validating the model all the same, since a verified range needs trials.
+    validation_share = 0.15
+    body_contact: ClassVar[bool] = False  # the body may touch the ground in the skill (a roll)
+    length_from_start: ClassVar[bool] = False  # αl from the foot at the skill's start
+
+    def init_space(self) -> dict[str, tuple[float, float]]:
+        """The hop speeds the run's hop model verified."""
+        lo, hi = self.bound("hop").verified
+        return {"speed": (lo, hi)}
+
+    def seed_init(self) -> dict[str, float]:
+        # The slowest hop: a skill from a slow hop is closest to one from rest (paper, §3).
+        return {"speed": self.init_space()["speed"][0]}
+
+    def sequence(self, spec: TrialSpec) -> Sequence:
+        speed = spec.init["speed"]
+        skill = Stage(
+            "skill",
+            f"the {self.name}",
+            action=spec.action,
+            body_contact=self.body_contact,
+            from_start=self.length_from_start,
+        )
+        return Sequence(
+            [*Sequence.hops(speed, PRE_HOPS), skill, *Sequence.recovery()],
+            self.model_of(spec, "hop"),
+        )
+
+    def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
+        seq = self.sequence(spec)
+        sim.reset(*sim.rest_state())
+        ep = seq.run(sim)
+        (r,) = seq.skill_results(ep)
+        achieved = {"speed": spec.init["speed"]}
+        if len(ep.landings) >= PRE_HOPS:
+            a, b = ep.landings[0].state, ep.landings[PRE_HOPS - 1].state
+            achieved["approach_speed"] = (b.com_x - a.com_x) / (b.time - a.time)
+        if r.landed:
+            achieved.update(length=r.length, height=r.height, turn=r.turn)
+            if r.full_turn:
+                achieved.update(recovery_speed=r.recovery_speed, spread=r.spread)
+        failure = seq.failure(ep)
+        return TrialOutcome(
+            trial_id=spec.trial_id,
+            success=failure is None,
+            failure=failure,
+            achieved=achieved,
+            landings=landing_records(ep),
+            sim_time=ep.time,
+            steps=ep.steps,
+        )
+
+    def achieve_score(self, outcome: TrialOutcome) -> float:
+        # As the flip's: how far from a full turn, then how many recovery hops landed; a
+        # motion that goes backwards is no start for one that goes forwards.
+        a = outcome.achieved
+        landed = len(outcome.landings)
+        error = min(math.pi, abs(abs(a.get("turn", 0.0)) - 2 * math.pi))
+        if landed <= PRE_HOPS:
+            return 20.0 + error + (PRE_HOPS - landed)
+        backward = BACKWARD_COST * max(0.0, -a.get("length", 0.0))
+        if "recovery_speed" not in a:
+            return 10.0 + error + backward
+        score = error + backward - (landed - PRE_HOPS - 1)
+        in_grid = outcome.success and self.descriptor(outcome) is not None
+        return score - (10.0 if in_grid else 0.0)
+
+    def quality(self, outcome: TrialOutcome) -> float:
+        return -outcome.achieved["spread"]
+
+    def seed_candidates(self) -> list[tuple[Action, dict[str, float]]]:
+        return [(self.seed_action(), self.seed_init())]

@@ -1,0 +1,162 @@
+"""A trial as a sequence of stages (spec §5): hops at a speed, a skill's action, recovery hops.
+
+One action is emitted per stage, at the start and at each landing. A skill's stage ends at its
+landing; the recovery hop after it then checks the turn (a flip or a roll turns the figure by
+one full turn, either way round) and asks R(s) for the speed to hop on at. After the episode,
+:meth:`Sequence.result` says which stage failed and what each skill's motion achieved:
+
+    length  αl = x_foot(landing) − x_foot(take-off)     (m; for a roll, from the foot at the
+                                                          roll's start: its body touches down)
+    height  αh = the figure's highest point above the ground in the skill's stage (m)
+    turn       = pitch(landing) − pitch(skill start)    (rad)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from acrocur.action import Action
+from acrocur.recovery import RECOVERY_HOPS, recovery_speed
+from acrocur.simulator import Episode, Simulator
+from acrocur.skill_model import ChainModel
+
+FULL_TURN_SLACK = 0.8  # rad: a flip or roll turns 2π ± this before it lands
+NO_FULL_TURN = "no full turn"
+
+
+@dataclass(frozen=True)
+class Stage:
+    # "hop" (at ``speed``), "skill" (``action``), "recover" (at R of the last landing), "ramp"
+    # (from R toward ``speed``, ``share`` of the way)
+    kind: str
+    label: str  # where a failure happened: "hop 3", "the hop-flip", "recovery hop 2"
+    action: Action | None = None
+    speed: float | None = None
+    body_contact: bool = False  # the body may touch the ground (a roll)
+    from_start: bool = False  # a skill's length counts from its start, not its take-off
+    share: float = 1.0  # how far a ramp hop has come from R to ``speed``
+
+
+@dataclass
+class SkillResult:
+    """What one skill stage of a sequence achieved; ``landed`` False where it never landed."""
+
+    landed: bool
+    length: float = math.nan
+    height: float = math.nan
+    turn: float = math.nan
+    full_turn: bool = False
+    recovery_speed: float = math.nan
+    spread: float = 0.0  # m/s, std of the recovery hops' speeds after it
+
+
+class Sequence:
+    """The controller of one trial's stages, and the reading of its episode."""
+
+    def __init__(self, stages: list[Stage], hop: ChainModel):
+        self.stages = stages
+        self.hop = hop
+        self._start: dict[int, tuple[float, float]] = {}  # skill stage -> (pitch, foot x)
+        self._recovery: float | None = None
+        self.turn_failed_at: int | None = None  # the stage a turn check ended the trial at
+
+    @staticmethod
+    def recovery(n: int = RECOVERY_HOPS, after: str = "") -> list[Stage]:
+        suffix = f" after {after}" if after else ""
+        return [Stage("recover", f"recovery hop {i + 1}{suffix}") for i in range(n)]
+
+    @staticmethod
+    def ramp(speed: float, n: int, before: str = "") -> list[Stage]:
+        """``n`` hops changing speed evenly from the last R toward ``speed``."""
+        suffix = f" before {before}" if before else ""
+        return [
+            Stage("ramp", f"speed-change hop {i + 1}{suffix}", speed=speed, share=(i + 1) / (n + 1))
+            for i in range(n)
+        ]
+
+    @staticmethod
+    def hops(speed: float, n: int, before: str = "") -> list[Stage]:
+        suffix = f" before {before}" if before else ""
+        return [Stage("hop", f"hop {i + 1}{suffix}", speed=speed) for i in range(n)]
+
+    def run(self, sim: Simulator) -> Episode:
+        start = sim.physics.state()
+        body = [i for i, s in enumerate(self.stages) if s.body_contact]
+        return sim.run(
+            lambda landing, k: self._control(landing, k, start),
+            allow_body_contact=(lambda k: k in body) if body else (lambda k: False),
+            track_height=True,
+        )
+
+    def _control(self, landing, k: int, start) -> Action | None:
+        if k >= len(self.stages):
+            return None
+        stage = self.stages[k]
+        state = landing.state if landing is not None else start
+        if k > 0 and self.stages[k - 1].kind == "skill":
+            pitch0, _ = self._start[k - 1]
+            if abs(abs(state.pitch - pitch0) - 2 * math.pi) > FULL_TURN_SLACK:
+                self.turn_failed_at = k - 1
+                return None
+            self._recovery = recovery_speed(self.hop, state)
+        if stage.kind == "skill":
+            self._start[k] = (state.pitch, state.foot_x)
+            return stage.action
+        if stage.kind == "hop":
+            return self.hop.action_for(stage.speed)
+        if stage.kind == "ramp":
+            return self.hop.action_for(
+                self._recovery + stage.share * (stage.speed - self._recovery)
+            )
+        return self.hop.action_for(self._recovery)
+
+    # --- reading the episode -----------------------------------------------------------------
+    def failure(self, ep: Episode) -> str | None:
+        """None for a whole sequence; else why and where: "fall:leg in recovery hop 1"."""
+        if self.turn_failed_at is not None:
+            return f"{NO_FULL_TURN} in {self.stages[self.turn_failed_at].label}"
+        if not ep.completed:
+            return (
+                f"{ep.reason} in {self.stages[min(len(ep.landings), len(self.stages) - 1)].label}"
+            )
+        return None
+
+    def skill_results(self, ep: Episode) -> list[SkillResult]:
+        """One result per skill stage, in order."""
+        out = []
+        for k, stage in enumerate(self.stages):
+            if stage.kind != "skill":
+                continue
+            if k >= len(ep.landings) or k not in self._start:
+                out.append(SkillResult(False))
+                continue
+            land = ep.landings[k]  # the landing that ends stage k
+            pitch0, foot0 = self._start[k]
+            turn = land.state.pitch - pitch0
+            take_off = foot0 if stage.from_start else land.takeoff_foot_x
+            recovery = [L.state for L in ep.landings[k + 1 : k + 1 + RECOVERY_HOPS]]
+            out.append(
+                SkillResult(
+                    landed=True,
+                    length=land.state.foot_x - take_off,
+                    height=land.peak_height,
+                    turn=turn,
+                    full_turn=abs(abs(turn) - 2 * math.pi) <= FULL_TURN_SLACK,
+                    recovery_speed=recovery_speed(self.hop, land.state),
+                    spread=hop_spread(recovery),
+                )
+            )
+        return out
+
+
+def hop_spread(states) -> float:
+    """m/s: the standard deviation of the COM speeds of the hops between ``states`` (landing
+    states in order; 0 with fewer than three)."""
+    if len(states) < 3:
+        return 0.0
+    x = np.array([s.com_x for s in states])
+    t = np.array([s.time for s in states])
+    return float(np.std(np.diff(x) / np.diff(t)))

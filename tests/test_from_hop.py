@@ -1,0 +1,236 @@
+"""Hop-flip, hop-roll and acrobatics: the trial's stages, the nearest-success model, the chain,
+all on the real MuJoCo, a real log and real DuckDB."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import learn_small
+
+from acrocur import learning, report, skill_model
+from acrocur.action import Action, Piece
+from acrocur.curriculum import (
+    DEFAULT_PLAN,
+    CurriculumError,
+    load_plan,
+    split_budget,
+    trial_context,
+)
+from acrocur.experience_log import connect, read_trial
+from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.phases.generalize_nearest import GeneralizeNearest
+from acrocur.run_folder import RunError
+from acrocur.simulator import Simulator
+from acrocur.skill_model import NearestModel, Point
+from acrocur.skills import make_skill
+from acrocur.skills.from_hop import PRE_HOPS
+from acrocur.trial import TrialSpec
+
+
+@pytest.fixture(scope="module")
+def hop_flip_skill_run(tmp_path_factory):
+    """Hop (240), flip (240), then hop-flip (960 trials): hop-flip's phases on real models."""
+    return learn_small(
+        tmp_path_factory.mktemp("runs") / "hopflip",
+        skills=["hop", "flip", "hop-flip"],
+        trials=1440,
+    )
+
+
+def _rows(run, sql):
+    con = connect(run)
+    try:
+        return con.execute(sql).fetchall()
+    finally:
+        con.close()
+
+
+def test_the_default_curriculum_is_the_papers_order_and_split():
+    plan = load_plan(DEFAULT_PLAN)
+    assert [e.name for e in plan] == ["hop", "flip", "hop-flip", "hop-roll", "acrobatics"]
+    assert split_budget(plan, 20_000) == {
+        "hop": 2000,
+        "flip": 2000,
+        "hop-flip": 8000,
+        "hop-roll": 6000,
+        "acrobatics": 2000,
+    }
+    assert learning.DEFAULT_TRIALS == 20_000
+
+
+def test_hop_flip_starts_from_the_flip_at_the_slowest_hop_and_moves_its_speed(
+    hop_flip_skill_run,
+):
+    run = hop_flip_skill_run
+    flip = skill_model.load(run, "flip")
+    hop = skill_model.load(run, "hop")
+    ((first_batch,),) = _rows(run, "SELECT min(batch) FROM experiences WHERE skill = 'hop-flip'")
+    tried = _rows(
+        run,
+        f"SELECT DISTINCT init_speed FROM experiences WHERE batch = {first_batch}",
+    )
+    assert tried == [(hop.verified[0],)]  # the achieve phase's first batch: all from slow hops
+    ((n_first,),) = _rows(run, f"SELECT count(*) FROM experiences WHERE batch = {first_batch}")
+    assert n_first == len(flip.anchors)  # every flip anchor is tried
+    ((lo, hi),) = _rows(
+        run, "SELECT min(init_speed), max(init_speed) FROM experiences WHERE skill = 'hop-flip'"
+    )
+    assert hop.verified[0] <= lo < hi <= hop.verified[1]  # explore varies the hop speed
+    ((n,),) = _rows(
+        run,
+        "SELECT count(*) FROM experiences WHERE skill = 'hop-flip' AND success "
+        "AND (length IS NULL OR height IS NULL OR measures['speed'] != init_speed)",
+    )
+    assert n == 0  # every success measures its length and height, and the speed it was asked
+
+
+def test_a_hop_flip_failure_names_its_stage_and_the_hops_before_come_first(hop_flip_skill_run):
+    rows = _rows(
+        hop_flip_skill_run,
+        "SELECT failure, landings FROM experiences WHERE skill = 'hop-flip' AND NOT success",
+    )
+    assert rows
+    for failure, landings in rows:
+        where = failure.split(" in ", 1)[1]
+        if where.startswith("hop "):
+            assert landings == int(where.split()[1]) - 1 < PRE_HOPS
+        elif where == "the hop-flip":
+            # it fell in the flip, or landed without turning fully
+            assert landings == PRE_HOPS + failure.startswith("no full turn")
+        else:
+            assert where.startswith("recovery hop ")
+            assert landings == PRE_HOPS + int(where.split()[2])
+
+
+def test_hop_flip_trials_replay_bit_for_bit_from_the_log(hop_flip_skill_run):
+    from acrocur import replay
+
+    ids = _rows(
+        hop_flip_skill_run,
+        "SELECT trial_id FROM experiences WHERE skill = 'hop-flip' ORDER BY trial_id DESC LIMIT 6",
+    )
+    for (tid,) in ids:
+        result = replay.replay(hop_flip_skill_run, tid)
+        assert result.difference is None, result.difference
+
+
+def test_the_report_gives_hop_flip_its_phases_and_three_parameters(hop_flip_skill_run):
+    doc = report.build(hop_flip_skill_run)
+    entry = doc["skills"]["hop-flip"]
+    assert sum(entry["trials"].values()) == entry["total"] == 960
+    assert set(entry["trials"]) == {"achieve", "explore", "generalize"}
+    assert entry["paper"] == {"speed": [0.5, 1.9], "length": [1.2, 2.3], "height": [1.5, 1.7]}
+    model = skill_model.load(hop_flip_skill_run, "hop-flip")
+    assert isinstance(model, NearestModel) and model.params == ("speed", "length", "height")
+    assert entry["range"] == model.range  # None where no box reached the bar
+
+
+def test_a_hop_flip_query_answers_speed_length_and_height(hop_flip_skill_run):
+    answer = learning.query(
+        hop_flip_skill_run,
+        "hop-flip",
+        {"speed": 0.4, "length": 1.6, "height": 1.4},
+        simulate=True,
+    )
+    assert answer["request"] == {"speed": 0.4, "length": 1.6, "height": 1.4}
+    model = skill_model.load(hop_flip_skill_run, "hop-flip")
+    assert answer["action"] == model.nearest(answer["request"]).action.to_list()
+    assert set(answer["outcome"]) >= {"success", "speed", "failure"}
+    assert answer["outcome"]["speed"] == 0.4
+    with pytest.raises(RunError, match="needs --height"):
+        learning.query(hop_flip_skill_run, "hop-flip", {"speed": 1.0, "length": 1.6})
+
+
+def test_the_nearest_model_answers_a_stored_success_exactly_and_round_trips():
+    def action(theta):
+        return Action((Piece(0.1, theta, 50.0), Piece(0.0, 0.5, 40.0)))
+
+    points = [
+        Point((1.0, 1.5, 1.6), action(0.1), 10),
+        Point((1.0, 2.0, 1.6), action(0.2), 11),
+        Point((1.5, 1.5, 1.62), action(0.3), 12),
+    ]
+    m = NearestModel(
+        "hop-flip",
+        ("speed", "length", "height"),
+        {"speed": 0.14, "length": 0.11, "height": 0.02},
+        points,
+        verified={"speed": (1.0, 1.5), "length": (1.5, 2.0), "height": (1.6, 1.62)},
+    )
+    assert m.answer({"speed": 1.0, "length": 2.0, "height": 1.6}) == action(0.2)
+    assert m.answer({"speed": 1.4, "length": 1.55, "height": 1.61}) == action(0.3)
+    assert m.covers({"speed": 1.2, "length": 1.7, "height": 1.61})
+    assert not m.covers({"speed": 1.2, "length": 2.1, "height": 1.61})
+    again = skill_model.model_from_dict(json.loads(json.dumps(m.to_dict())))
+    assert again.to_dict() == m.to_dict()
+
+
+def test_the_verified_box_is_the_widest_the_validation_supports(c1):
+    """The box search over real-looking validation results: successes only where length ≤ 2."""
+    skill = make_skill("hop-flip", c1)
+    phase = GeneralizeNearest(skill, seed=(0,), budget=10, candidates=[])
+    rng = np.random.default_rng(0)
+    x = rng.uniform([0.5, 1.0, 1.4], [1.5, 3.0, 1.8], size=(600, 3))
+    phase.results = [(tuple(v), bool(v[1] <= 2.0)) for v in x]
+    box = phase._widest({"speed": (0.5, 1.5), "length": (1.0, 3.0), "height": (1.4, 1.8)})
+    assert box["length"][1] <= 2.0 + 0.3 and box["length"][1] > 1.7
+    assert box["speed"][1] - box["speed"][0] > 0.8  # the other parameters keep their width
+
+
+def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
+    c1, hop_flip_skill_run, tmp_path
+):
+    """A chain of a flip from rest and a hop-flip (a success from the log), through the log."""
+    from acrocur.experience_log import ExperienceLog
+
+    run = hop_flip_skill_run
+    ((tid,),) = _rows(
+        run, "SELECT min(trial_id) FROM experiences WHERE skill = 'hop-flip' AND success"
+    )
+    hf, _, _ = read_trial(run, tid)
+    flip = skill_model.load(run, "flip")
+    acro = make_skill("acrobatics", c1)
+    length = sum(flip.verified) / 2
+    chain = [
+        {
+            "skill": "flip",
+            "init": {},
+            "request": {"length": length},
+            "action": flip.action_for(length).to_list(),
+        },
+        {
+            "skill": "hop-flip",
+            "init": dict(hf.init),
+            "request": {"length": 1.5, "height": 1.5},
+            "action": hf.action.to_list(),
+        },
+    ]
+    spec = TrialSpec(
+        0,
+        "acrobatics",
+        "chains",
+        flip.action_for(length),
+        context=trial_context(run, acro, acro.carried),
+        chain=acro.chain_text(chain),
+    )
+    assert [n for n, _ in spec.context] == ["hop"]  # the chain carries its own actions
+    out = acro.run_trial(Simulator(c1, timestep=DEFAULT_TIMESTEP), spec)
+    assert out.achieved["skills"] == 2
+    assert out.achieved["landed"] >= 1 and "length_1" in out.achieved  # the flip from rest
+    if not out.success:
+        assert out.failure.endswith(("flip #1", "hop-flip #2"))
+    log = ExperienceLog(
+        tmp_path, run_id="t", morphology="C1", digest="d", seed=0, timestep=DEFAULT_TIMESTEP
+    )
+    log.append(0, "acrobatics", [spec], [out])
+    stored, stored_out, _ = read_trial(tmp_path, 0)
+    assert stored.chain == spec.chain and stored_out.failure == out.failure
+
+
+def test_an_acrobatics_query_without_learned_skills_to_chain_is_refused(hop_flip_skill_run):
+    with pytest.raises(CurriculumError, match="acrobatics needs hop-flip"):
+        learning.query_chain(hop_flip_skill_run, 5)
+    with pytest.raises(RunError, match="--seed"):
+        learning.query_chain(hop_flip_skill_run, None)
