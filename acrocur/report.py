@@ -78,26 +78,40 @@ def _paper(name: str) -> dict[str, list[float]]:
 
 
 def format_table(doc: dict[str, Any]) -> str:
-    lines = [
+    """The report as a table, one skill a row; columns as wide as their widest entry."""
+    head = (
         f"run {doc['run']}: body {doc['morphology']}, seed {doc['seed']}, "
         f"{doc['trials']}/{doc['budget']} trials, {doc['sim_time']:.0f} s simulated"
         + (
             f", {doc['wall_s']:.0f} s wall, {doc['trials_per_s']:.1f} trials/s"
             if doc["trials_per_s"]
             else ""
-        ),
-        f"{'skill':<11}{'trials':>7}{'ok':>7}  {'phases':<40}{'verified range':<22}"
-        f"{'paper':<20}{'reliability':>11}",
-    ]
+        )
+    )
+    rows = [("skill", "trials", "ok", "phases", "verified range", "paper", "reliability")]
     for name, s in doc["skills"].items():
         phases = " ".join(f"{k} {v}" for k, v in s["trials"].items()) or s.get("status", "")
-        rng = _range_text(s.get("range"))
-        paper = _range_text(s.get("paper"))
         rel = "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"
-        lines.append(
-            f"{name:<11}{s['total']:>7}{s['successes']:>7}  {phases:<40}{rng:<22}"
-            f"{paper:<20}{rel:>11}"
+        rows.append(
+            (
+                name,
+                str(s["total"]),
+                str(s["successes"]),
+                phases,
+                _range_text(s.get("range")),
+                _range_text(s.get("paper")),
+                rel,
+            )
         )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    right = {1, 2, 6}  # numbers align right
+    lines = [head]
+    for r in rows:
+        cells = [
+            c.rjust(w) if i in right else c.ljust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ]
+        lines.append("  ".join(cells).rstrip())
     return "\n".join(lines)
 
 

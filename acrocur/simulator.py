@@ -86,6 +86,8 @@ class Episode:
     # (step, kp, theta, kd) at every change of the hip controls: enough to replay the episode's
     # physics as bare mj_step calls (acrocur bench)
     controls: list[tuple[int, float, float, float]] = field(default_factory=list)
+    # actions (0-based) in which the body touched the ground where it was allowed (a roll)
+    body_touched: set[int] = field(default_factory=set)
 
     @property
     def completed(self) -> bool:
@@ -250,6 +252,8 @@ class Loop:
         ``height`` are callables giving this step's values, read only when needed."""
         if leg or (body and not self.body_ok):
             return FALL_LEG if leg else FALL_BODY
+        if body:
+            self.ep.body_touched.add(self.emitted - 1)
         if self.track_height and self.air:
             self.peak = max(self.peak, height())
         if foot or body:
@@ -415,6 +419,8 @@ class Loop:
             end, event = fall, FALL_LEG if leg[fall] else FALL_BODY
         else:
             end, event = k - 1, None
+        if self.body_ok and b"\x01" in body[: end + 1]:
+            self.ep.body_touched.add(self.emitted - 1)
         if takeoff >= 0:
             self.takeoff_step = self.step + takeoff + 1
             self.takeoff_foot_x = self.ph.foot_x_ago(k - 1 - takeoff)

@@ -9,6 +9,9 @@ success of the phase is offered to it. Each batch is made of
   over successes (failures ranked by how long they stood). An emitter that has not moved the
   frontier for ``PATIENCE`` generations restarts from the frontier's elite, so the search climbs
   outward step by step, a curriculum of targets;
+- **ladders**, one per initial-condition parameter and direction (a hop-flip's hop speed): an
+  achieve search at a target one rung beyond the reached range (``phases/ladder.py``), the
+  paper's "progressively higher velocities";
 - **mutations** of elites, half drawn from near the edges of the reached range and half from
   anywhere in it, Gaussian in the unit cube with a step drawn from ``SIGMAS``: they widen the
   range and fill it in with more, and steadier, successes.
@@ -24,6 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from acrocur.phases.base import Draft, Phase
+from acrocur.phases.ladder import POPSIZE as LADDER_POPSIZE
+from acrocur.phases.ladder import SIGMA as LADDER_SIGMA
+from acrocur.phases.ladder import Ladder
 from acrocur.skills.base import Skill
 from acrocur.trial import TrialOutcome, TrialSpec
 
@@ -111,16 +117,27 @@ class Explore(Phase):
         super().__init__(seed=seed, budget=budget)
         self.skill = skill
         self.archive: dict[tuple[int, ...], Elite] = {}
-        grid = list(skill.explore_grid.values())
+        names = list(skill.explore_grid)
+        self.init_space = skill.init_space()
+        # an init parameter's range is climbed by a ladder, the others' by frontier emitters
         self.emitters = [
             FrontierEmitter(
                 d, direction, (*seed, d, direction + 1, k), EMITTER_SIGMA * skill.explore_scale
             )
-            for d in range(len(grid))
+            for d in range(len(names))
+            if names[d] not in self.init_space
             for direction in (+1, -1)
             for k in range(EMITTERS_PER_DIRECTION)
         ]
-        self._plan: list[tuple[FrontierEmitter | None, int]] = []
+        self.ladders = [
+            Ladder(
+                name, direction, (*seed, 100 + i, direction + 1), LADDER_SIGMA * skill.explore_scale
+            )
+            for i, name in enumerate(self.init_space)
+            for direction in (+1, -1)
+        ]
+        self.batch_size = BATCH + LADDER_POPSIZE * len(self.ladders)
+        self._plan: list[tuple[FrontierEmitter | Ladder | None, int]] = []
         for spec, out in starts:
             self._offer(spec, out)
 
@@ -136,9 +153,22 @@ class Explore(Phase):
 
     def ask(self, batch: int) -> list[Draft]:
         rng = self.rng(batch)
-        n = min(BATCH, self.remaining)
+        n = min(self.batch_size, self.remaining)
         xs: list[np.ndarray] = []
         self._plan = []
+        for ladder in self.ladders:
+            if len(xs) + LADDER_POPSIZE > n:
+                break
+            d = list(self.skill.explore_grid).index(ladder.name)
+            target = ladder.aim(self._reached(d, ladder.direction), self.init_space[ladder.name])
+            if target is None:
+                continue
+            start = self._frontier_along(d, ladder.direction).x[: self.skill.space.dim]
+            lo, hi = self.init_space[ladder.name]
+            u = np.array([(target - lo) / (hi - lo)])
+            asked = [np.concatenate([a, u]) for a in ladder.ask(start)]
+            self._plan.append((ladder, len(asked)))
+            xs.extend(asked)
         emitters = self._open_emitters()
         if len(emitters) * EMITTER_POPSIZE > n:
             # more than a batch holds (a grid of several dimensions): they take turns
@@ -197,15 +227,32 @@ class Explore(Phase):
             ),
         )
 
+    def _reached(self, d: int, direction: int) -> float:
+        """The furthest value along grid dimension ``d`` in ``direction`` the archive holds."""
+        return direction * max(direction * e.descriptor[d] for e in self.archive.values())
+
+    def _frontier_along(self, d: int, direction: int) -> Elite:
+        """Among the elites furthest along ``d`` (in that cell's width), the steadiest."""
+        width = list(self.skill.explore_grid.values())[d][2]
+        edge = self._reached(d, direction)
+        near = [e for e in self.archive.values() if abs(e.descriptor[d] - edge) < width]
+        return max(near, key=lambda e: (e.quality, e.trial_id))
+
     def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
-        i = 0
-        for emitter, count in self._plan:
-            if emitter is not None:
-                emitter.tell([self._summary(o, emitter.d) for o in outcomes[i : i + count]])
-            i += count
         for spec, out in zip(specs, outcomes, strict=True):
             if out.success:
                 self._offer(spec, out)
+        i = 0
+        for emitter, count in self._plan:
+            told = outcomes[i : i + count]
+            if isinstance(emitter, Ladder):
+                d = list(self.skill.explore_grid).index(emitter.name)
+                emitter.tell(
+                    [self.skill.achieve_score(o) for o in told], self._reached(d, emitter.direction)
+                )
+            elif emitter is not None:
+                emitter.tell([self._summary(o, emitter.d) for o in told])
+            i += count
 
     def _summary(self, out: TrialOutcome, d: int) -> tuple[bool, float, float, int]:
         descriptor = self.skill.descriptor(out) if out.success else None

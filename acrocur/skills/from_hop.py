@@ -4,7 +4,8 @@ action at the next landing, then ``RECOVERY_HOPS`` recovery hops (spec §5).
 The initial-condition parameter is the hop speed αv (I), asked of the run's hop model; the task
 parameters are the skill's length αl and height αh (T, see ``skills/sequence.py``). A trial
 succeeds when every hop before lands on the foot, the skill turns the figure by one full turn
-and lands on the foot, and every recovery hop lands too; a failure names its stage (``fall:body
+and lands on the foot (a roll: with its body on the ground on the way), and every recovery hop
+lands too; a failure names its stage (``fall:body
 in the hop-flip``, ``no full turn in the hop-roll``, ``fall:leg in recovery hop 2``).
 
 Measures: ``speed`` (the αv asked), ``approach_speed`` (the COM speed over hops 2–5, m/s: what
@@ -25,6 +26,7 @@ from acrocur.trial import TrialOutcome, TrialSpec
 
 PRE_HOPS = 5  # hops at αv before the skill (spec §5)
 BACKWARD_COST = 10.0  # what an achieve score charges per metre travelled backwards
+NO_ROLL = "no roll (the body never touched the ground)"
 
 
 class FromHop(Skill):
@@ -73,9 +75,13 @@ class FromHop(Skill):
             achieved["approach_speed"] = (b.com_x - a.com_x) / (b.time - a.time)
         if r.landed:
             achieved.update(length=r.length, height=r.height, turn=r.turn)
+            if self.body_contact:
+                achieved["body_touched"] = float(r.body_touched)
             if r.full_turn:
                 achieved.update(recovery_speed=r.recovery_speed, spread=r.spread)
         failure = seq.failure(ep)
+        if failure is None and self.body_contact and not r.body_touched:
+            failure = f"{NO_ROLL} in the {self.name}"  # it flew over: a flip, not a roll
         return TrialOutcome(
             trial_id=spec.trial_id,
             success=failure is None,
@@ -95,6 +101,8 @@ class FromHop(Skill):
         if landed <= PRE_HOPS:
             return 20.0 + error + (PRE_HOPS - landed)
         backward = BACKWARD_COST * max(0.0, -a.get("length", 0.0))
+        if self.body_contact and not a.get("body_touched", 1.0):
+            backward += 3.0  # a roll that flew over is three landings short of one
         if "recovery_speed" not in a:
             return 10.0 + error + backward
         score = error + backward - (landed - PRE_HOPS - 1)

@@ -51,6 +51,7 @@ class SkillResult:
     full_turn: bool = False
     recovery_speed: float = math.nan
     spread: float = 0.0  # m/s, std of the recovery hops' speeds after it
+    body_touched: bool = False  # the body touched the ground in it (allowed only in a roll)
 
 
 class Sequence:
@@ -147,6 +148,7 @@ class Sequence:
                     full_turn=abs(abs(turn) - 2 * math.pi) <= FULL_TURN_SLACK,
                     recovery_speed=recovery_speed(self.hop, land.state),
                     spread=hop_spread(recovery),
+                    body_touched=k in ep.body_touched,
                 )
             )
         return out
