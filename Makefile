@@ -20,9 +20,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# The curriculum as far as it goes (hop, then flip: 2,000 trials each), about 75 s on 2 cores.
+# The whole curriculum on C1 (hop, flip, hop-flip, hop-roll, acrobatics; 20,000 trials), about
+# 8 minutes on 2 cores; it prints the report at the end.
 learn: install
-	$(BIN)/acrocur learn $(RUN) --morphology C1 --skills hop,flip --trials 4000 --seed 1
+	$(BIN)/acrocur learn $(RUN) --morphology C1 --seed 1
 
 test: install
 	$(BIN)/python -m pytest -q

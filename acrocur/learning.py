@@ -215,6 +215,8 @@ def query(
         "in_range": model.covers(request),
         "range": model.range,
         "action": action.to_list(),
+        # the initial conditions the action is run from: a learned approach (hop-flip, hop-roll)
+        "approach": model.approach(request),
     }
     if simulate:
         the_skill = make_skill(skill, morph)
@@ -223,8 +225,8 @@ def query(
             skill,
             "query",
             action,
-            init={k: request[k] for k in the_skill.init_params},
-            request={k: request[k] for k in the_skill.task_params},
+            init=answer["approach"],
+            request=dict(request),
             context=trial_context(run_dir, the_skill, the_skill.carried),
         )
         out, recorded = replay_mod.simulate(morph, doc["timestep"], spec, record=motion is not None)
@@ -259,7 +261,9 @@ def query_chain(
     answer: dict[str, Any] = {
         "skill": "acrobatics",
         "seed": seed,
-        "chain": [{"skill": c["skill"], "request": {**c["init"], **c["request"]}} for c in chain],
+        "chain": [
+            {"skill": c["skill"], "request": c["request"], "approach": c["init"]} for c in chain
+        ],
     }
     if simulate:
         spec = TrialSpec(

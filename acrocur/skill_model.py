@@ -73,6 +73,10 @@ class ChainModel:
     def answer(self, request: dict[str, float]) -> Action:
         return self.action_for(request[self.param])
 
+    def approach(self, request: dict[str, float]) -> dict[str, float]:
+        """Initial conditions to run the answer from: none, a chain's skills start at rest."""
+        return {}
+
     def covers(self, request: dict[str, float]) -> bool:
         return self.in_range(request[self.param])
 
@@ -174,7 +178,13 @@ class NearestModel:
     A request gets exactly the action of one experience: with the archive dense enough that a
     request's nearest success lies within tolerance, it is right there by construction, and
     no blend can leave the manifold of successes (where a hop-flip's success is a thin sheet
-    in a 15-dimensional action space, blending two of them mostly falls)."""
+    in a 15-dimensional action space, blending two of them mostly falls).
+
+    It answers the initial conditions too (:meth:`approach`): the point's own, not the
+    request's. A hop-roll's outcome changes with the hop speed before it so sharply (measured on
+    C1: 0.005 m/s faster halves the successes) that only a learned approach reproduces the
+    learned motion; the speed then differs from the one asked by at most the distance to the
+    nearest point."""
 
     skill: str
     params: tuple[str, ...]  # initial-condition parameters first, then the task parameters
@@ -185,9 +195,11 @@ class NearestModel:
     validation: dict[str, Any] = field(default_factory=dict)
     query: str = ""
     tolerance: dict[str, float] = field(default_factory=dict)
+    init_params: tuple[str, ...] = ()  # those of ``params`` that are initial conditions
 
     def __post_init__(self) -> None:
         self.params = tuple(self.params)
+        self.init_params = tuple(self.init_params)
         self.points = sorted(self.points, key=lambda p: p.trial_id)
         self._x = np.array([p.values for p in self.points], dtype=float).reshape(
             len(self.points), len(self.params)
@@ -206,6 +218,11 @@ class NearestModel:
     def answer(self, request: dict[str, float]) -> Action:
         return self.nearest(request).action
 
+    def approach(self, request: dict[str, float]) -> dict[str, float]:
+        """The initial conditions to run the answer from: the nearest point's."""
+        point = self.nearest(request)
+        return {k: point.values[self.params.index(k)] for k in self.init_params}
+
     def covers(self, request: dict[str, float]) -> bool:
         return self.verified is not None and all(
             lo <= request[k] <= hi for k, (lo, hi) in self.verified.items()
@@ -216,6 +233,7 @@ class NearestModel:
             "kind": "nearest",
             "skill": self.skill,
             "params": list(self.params),
+            "init_params": list(self.init_params),
             "scales": self.scales,
             "range": self.range or {},
             "reliability": self.reliability,
@@ -245,6 +263,7 @@ class NearestModel:
             validation=d.get("validation", {}),
             query=d.get("query", ""),
             tolerance=d.get("tolerance", {}),
+            init_params=tuple(d.get("init_params", ())),
         )
 
 

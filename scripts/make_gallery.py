@@ -19,14 +19,17 @@ from acrocur.skills.base import UNITS, describe
 
 REPO = Path(__file__).resolve().parent.parent
 SHOTS = 3  # requests per skill, spread over the verified range
+CHAIN_SEED = 1  # the acrobatics chain shown
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--run", type=Path, default=REPO / "runs" / "gallery")
     p.add_argument("--morphology", default="C1")
-    p.add_argument("--skills", nargs="*", default=["hop"])
-    p.add_argument("--trials", type=int, default=2000)
+    p.add_argument(
+        "--skills", nargs="*", default=["hop", "flip", "hop-flip", "hop-roll", "acrobatics"]
+    )
+    p.add_argument("--trials", type=int, default=20_000)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--out", type=Path, default=REPO / "docs")
     args = p.parse_args()
@@ -50,26 +53,36 @@ def main() -> None:
         "",
         f"Strobe pictures of what acrocur learned on {doc['morphology']} ({doc['trials']} trials,"
         f" seed {doc['seed']}): each skill's model asked for a few requests across its verified"
-        " range, the answer simulated from rest. Made by `scripts/make_gallery.py`; every picture"
+        " range, the answer simulated from rest, and one random acrobatics chain. Made by"
+        " `scripts/make_gallery.py`; every picture"
         " is also `acrocur query RUN SKILL ... --simulate --strobe FILE`.",
         "",
     ]
     for skill in args.skills:
         for old in pictures.glob(f"{skill}-*.png"):  # pictures of an earlier run
             old.unlink()
+        entry = doc["skills"].get(skill, {})
+        phases = ", ".join(f"{k} {v}" for k, v in entry.get("trials", {}).items())
+        lines += [f"## {skill}", ""]
+        if skill == "acrobatics":
+            lines += _chain(args.run, morph, pictures, entry, phases)
+            continue
         model = skill_model.load(args.run, skill)
-        entry = doc["skills"][skill]
-        lo, hi = model.verified
-        phases = ", ".join(f"{k} {v}" for k, v in entry["trials"].items())
+        if not model.range:
+            lines += [f"No verified range yet ({entry.get('total', 0)} trials: {phases}).", ""]
+            continue
+        ranges = ", ".join(
+            f"{k} {lo:.2f}–{hi:.2f} {UNITS.get(k, '')}".rstrip()
+            for k, (lo, hi) in model.range.items()
+        )
         lines += [
-            f"## {skill}",
-            "",
-            f"Verified {model.param} range {lo:.2f}–{hi:.2f} {UNITS.get(model.param, '')}, "
-            f"reliability {100 * model.reliability:.0f} % ({entry['total']} trials: {phases}).",
+            f"Verified {ranges}; reliability {100 * model.reliability:.0f} % "
+            f"({entry['total']} trials: {phases}).",
             "",
         ]
-        for value in np.linspace(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), SHOTS):
-            request = {model.param: round(float(value), 2)}
+        # requests across the range: all parameters from near the low end to near the high end
+        for share in np.linspace(0.1, 0.9, SHOTS):
+            request = {k: round(lo + share * (hi - lo), 2) for k, (lo, hi) in model.range.items()}
             motion: list = []
             answer = learning.query(args.run, skill, request, simulate=True, motion=motion)
             o = answer["outcome"]
@@ -77,21 +90,46 @@ def main() -> None:
             title = f"{skill}, asked {describe(request, request)}: {status}, achieved " + describe(
                 o, request
             )
-            name = f"{skill}-{model.param}-{request[model.param]:.2f}.png"
+            name = f"{skill}-" + "-".join(f"{k}-{v:.2f}" for k, v in request.items()) + ".png"
             render.strobe(pictures / name, morph, motion[0], title=title)
-            command = (
-                f"acrocur query RUN {skill} --{model.param} {request[model.param]:.2f} "
-                f"--simulate --strobe {name}"
-            )
+            flags = " ".join(f"--{k} {v:.2f}" for k, v in request.items())
+            command = f"acrocur query RUN {skill} {flags} --simulate --strobe {name}"
             lines += [f"![{title}](gallery/{name})", "", f"`{command}`", ""]
             print(f"{name}: {status}")
     (args.out / "gallery.md").write_text("\n".join(lines))
     print(f"wrote {args.out / 'gallery.md'}")
 
 
+def _chain(run: Path, morph, pictures: Path, entry: dict, phases: str) -> list[str]:
+    """One random chain (seed 1) as a strobe picture, or why there is none."""
+    try:
+        motion: list = []
+        answer = learning.query_chain(run, CHAIN_SEED, simulate=True, motion=motion)
+    except (learning.RunError, ValueError) as e:
+        return [f"No chain to show: {e}.", ""]
+    o = answer["outcome"]
+    skills = ", ".join(c["skill"] for c in answer["chain"])
+    status = "success" if o["success"] else f"failed ({o['failure']})"
+    title = f"acrobatics, seed {CHAIN_SEED} ({skills}): {status}"
+    name = f"acrobatics-seed-{CHAIN_SEED}.png"
+    render.strobe(pictures / name, morph, motion[0], title=title)
+    rel = entry.get("reliability")
+    rel_text = "no chains run" if rel is None else f"{100 * rel:.0f} % of chains succeed"
+    print(f"{name}: {status}")
+    return [
+        f"{rel_text} ({entry.get('total', 0)} trials: {phases}).",
+        "",
+        f"![{title}](gallery/{name})",
+        "",
+        f"`acrocur query RUN acrobatics --seed {CHAIN_SEED} --simulate --strobe {name}`",
+        "",
+    ]
+
+
 def _has_model(run: Path, skill: str) -> bool:
     try:
-        return skill_model.load(run, skill).verified is not None
+        skill_model.load(run, skill)
+        return True
     except (skill_model.ModelError, OSError, ValueError):
         return False
 

@@ -20,7 +20,7 @@ from acrocur.curriculum import (
 )
 from acrocur.experience_log import connect, read_trial
 from acrocur.model import DEFAULT_TIMESTEP
-from acrocur.phases.generalize_nearest import GeneralizeNearest
+from acrocur.phases.generalize_nearest import _inside, _widest_box
 from acrocur.run_folder import RunError
 from acrocur.simulator import Simulator
 from acrocur.skill_model import NearestModel, Point
@@ -138,7 +138,10 @@ def test_a_hop_flip_query_answers_speed_length_and_height(hop_flip_skill_run):
     model = skill_model.load(hop_flip_skill_run, "hop-flip")
     assert answer["action"] == model.nearest(answer["request"]).action.to_list()
     assert set(answer["outcome"]) >= {"success", "speed", "failure"}
-    assert answer["outcome"]["speed"] == 0.4
+    # run from the nearest learned approach, not the asked speed: the outcome says which
+    point = model.nearest(answer["request"])
+    assert answer["approach"] == {"speed": point.values[0]}
+    assert answer["outcome"]["speed"] == point.values[0]
     with pytest.raises(RunError, match="needs --height"):
         learning.query(hop_flip_skill_run, "hop-flip", {"speed": 1.0, "length": 1.6})
 
@@ -167,16 +170,17 @@ def test_the_nearest_model_answers_a_stored_success_exactly_and_round_trips():
     assert again.to_dict() == m.to_dict()
 
 
-def test_the_verified_box_is_the_widest_the_validation_supports(c1):
+def test_the_verified_box_is_the_widest_the_validation_supports():
     """The box search over real-looking validation results: successes only where length ≤ 2."""
-    skill = make_skill("hop-flip", c1)
-    phase = GeneralizeNearest(skill, seed=(0,), budget=10, candidates=[])
     rng = np.random.default_rng(0)
     x = rng.uniform([0.5, 1.0, 1.4], [1.5, 3.0, 1.8], size=(600, 3))
-    phase.results = [(tuple(v), bool(v[1] <= 2.0)) for v in x]
-    box = phase._widest({"speed": (0.5, 1.5), "length": (1.0, 3.0), "height": (1.4, 1.8)})
-    assert box["length"][1] <= 2.0 + 0.3 and box["length"][1] > 1.7
+    ok = x[:, 1] <= 2.0
+    paper = {"speed": (0.5, 1.9), "length": (1.2, 2.3), "height": (1.5, 1.7)}
+    box = _widest_box(x, ok, ("speed", "length", "height"), paper, 0.9)
+    assert 1.7 < box["length"][1] <= 2.0 + 0.3
     assert box["speed"][1] - box["speed"][0] > 0.8  # the other parameters keep their width
+    inside = ok[_inside(x, box, ("speed", "length", "height"))]
+    assert inside.mean() >= 0.9
 
 
 def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
@@ -230,7 +234,8 @@ def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
 
 
 def test_an_acrobatics_query_without_learned_skills_to_chain_is_refused(hop_flip_skill_run):
-    with pytest.raises(CurriculumError, match="acrobatics needs hop-flip"):
+    # hop-roll was not learned here (and hop-flip may have no verified range): named either way
+    with pytest.raises(CurriculumError, match="acrobatics needs (hop-flip|a learned hop-roll)"):
         learning.query_chain(hop_flip_skill_run, 5)
     with pytest.raises(RunError, match="--seed"):
         learning.query_chain(hop_flip_skill_run, None)

@@ -3,14 +3,16 @@
 1. **Choose.** The candidates are the skill's successes in the log (a DuckDB query: initial
    speed, length, height, spread). The parameter space is cut into cells of ``THIN`` × each
    parameter's tolerance; each cell keeps its steadiest success (lowest spread). A request gets
-   the action of the success nearest it, distances in units of the tolerances
-   (:class:`~acrocur.skill_model.NearestModel`).
-2. **Validate** (the phase's whole budget; the paper spends none here, see docs/decisions.md):
-   the first half of the trials asks uniform random requests over the box the points span;
-   the widest box (by volume, in units of the paper's ranges) in which at least ``RELIABILITY``
-   of them succeeded within tolerance is chosen; the second half asks uniform requests inside
-   that box. The verified box is then the widest inside the chosen one that all the trials in
-   it support, and the reliability is the success share of the requests in it.
+   the action of the success nearest it, distances in units of the tolerances, run from that
+   success's own initial conditions (:class:`~acrocur.skill_model.NearestModel`).
+2. **The box to verify**, from the points alone: of ``COVER_SAMPLES`` random requests over the
+   box the points span, those whose nearest point lies within tolerance in every parameter are
+   covered; the widest box (by volume, in units of the paper's ranges) in which at least
+   ``COVERAGE`` of them are covered is the one the validation trials ask in.
+3. **Validate** (the phase's whole budget; the paper spends none here, see docs/decisions.md):
+   uniform random requests inside that box. The verified box is the widest inside it in which at
+   least ``RELIABILITY`` of them succeeded within tolerance, and the reliability is the success
+   share of the requests in it.
 """
 
 from __future__ import annotations
@@ -30,8 +32,10 @@ from acrocur.trial import TrialOutcome, TrialSpec
 THIN = 0.5  # cell of the model's points, in tolerances of each parameter
 ROUND = 64  # validation trials per batch
 RELIABILITY = 0.9  # the bar of spec §9
+COVERAGE = 0.97  # share of a box's requests the points must cover for it to be validated
+COVER_SAMPLES = 4000
 CUTS = 9  # candidate box edges per parameter: quantiles of the requests
-MIN_INSIDE = 20  # validation requests a box must hold to be judged
+MIN_INSIDE = 20  # requests a box must hold to be judged
 
 
 @dataclass(frozen=True)
@@ -59,14 +63,10 @@ class GeneralizeNearest(Phase):
         self.params = (*skill.init_params, *skill.task_params)
         self.tol = {k: skill.tolerance[k] for k in self.params}
         self.model = self._thin(candidates, query) if candidates else None
-        self.choose_n = budget // 2
         self.results: list[tuple[tuple[float, ...], bool]] = []
         self.box: dict[str, tuple[float, float]] | None = None
         if self.model is not None:
-            x = self.model._x
-            self.box = {
-                k: (float(x[:, i].min()), float(x[:, i].max())) for i, k in enumerate(self.params)
-            }
+            self.box = self._covered_box()
 
     @property
     def done(self) -> bool:
@@ -86,94 +86,104 @@ class GeneralizeNearest(Phase):
             points,
             query=query,
             tolerance=dict(self.tol),
+            init_params=self.skill.init_params,
         )
+
+    def _covered_box(self) -> dict[str, tuple[float, float]]:
+        """The widest box in which the points cover ≥ COVERAGE of random requests (no trials)."""
+        x = self.model._x
+        span = {k: (float(x[:, i].min()), float(x[:, i].max())) for i, k in enumerate(self.params)}
+        rng = np.random.default_rng([*self.seed, 0])
+        lo = np.array([v[0] for v in span.values()])
+        hi = np.array([v[1] for v in span.values()])
+        requests = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(self.params)))
+        scale = np.array([self.tol[k] for k in self.params])
+        covered = []
+        for q in requests:
+            d = np.abs(x - q) / scale
+            nearest = int((d**2).sum(axis=1).argmin())
+            covered.append(bool((d[nearest] <= 1.0).all()))
+        box = _widest_box(
+            requests, np.array(covered), self.params, self.skill.paper_range, COVERAGE
+        )
+        return box or span
 
     def ask(self, batch: int) -> list[Draft]:
         rng = self.rng(batch)
-        left = self.choose_n - self.used if self.used < self.choose_n else self.remaining
-        n = min(ROUND, left)
+        n = min(ROUND, self.remaining)
         lo = np.array([self.box[k][0] for k in self.params])
         hi = np.array([self.box[k][1] for k in self.params])
         drafts = []
         for u in rng.uniform(lo, hi, size=(n, len(self.params))):
             values = {k: float(v) for k, v in zip(self.params, u, strict=True)}
-            init = {k: values[k] for k in self.skill.init_params}
-            request = {k: values[k] for k in self.skill.task_params}
-            drafts.append(Draft(self.model.answer(values), init=init, request=request))
+            # asked: all the parameters; run: from the nearest point's initial conditions
+            init = self.model.approach(values)
+            drafts.append(Draft(self.model.answer(values), init=init, request=values))
         return drafts
 
     def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
         for spec, out in zip(specs, outcomes, strict=True):
-            values = {**spec.init, **spec.request}
             ok = out.success and all(
                 abs(out.achieved.get(k, np.inf) - spec.request[k]) <= self.tol[k]
                 for k in self.skill.task_params
             )
-            self.results.append((tuple(values[k] for k in self.params), ok))
-        if self.used == self.choose_n:  # the choosing half is in: the box for the second
-            self.box = self._widest(self.box) or self.box
+            self.results.append((tuple(spec.request[k] for k in self.params), ok))
         if self.remaining <= 0:
             self._conclude()
 
-    def _widest(
-        self, within: dict[str, tuple[float, float]]
-    ) -> dict[str, tuple[float, float]] | None:
-        """The widest box inside ``within`` in which ≥ RELIABILITY of the requests succeeded."""
-        if not self.results:
-            return None
-        x = np.array([v for v, _ in self.results])
-        ok = np.array([o for _, o in self.results])
-        keep = np.all(
-            [
-                (x[:, i] >= within[k][0]) & (x[:, i] <= within[k][1])
-                for i, k in enumerate(self.params)
-            ],
-            axis=0,
-        )
-        x, ok = x[keep], ok[keep]
-        if len(x) < MIN_INSIDE:
-            return None
-        paper = self.skill.paper_range
-        per_dim = []  # for each parameter: (edges, inside matrix, normalised widths)
-        for i, k in enumerate(self.params):
-            cuts = np.unique(np.quantile(x[:, i], np.linspace(0, 1, CUTS)))
-            pairs = [(a, b) for a, b in itertools.combinations(cuts, 2)]
-            inside = np.array([(x[:, i] >= a) & (x[:, i] <= b) for a, b in pairs])
-            unit = np.ptp(paper[k]) if k in paper else 1.0
-            per_dim.append((pairs, inside, np.array([(b - a) / unit for a, b in pairs])))
-        best, best_volume = None, -1.0
-        for combo in itertools.product(*[range(len(p[0])) for p in per_dim]):
-            volume = float(np.prod([per_dim[d][2][j] for d, j in enumerate(combo)]))
-            if volume <= best_volume:
-                continue
-            mask = np.logical_and.reduce([per_dim[d][1][j] for d, j in enumerate(combo)])
-            n = int(mask.sum())
-            if n >= MIN_INSIDE and ok[mask].sum() >= RELIABILITY * n:
-                best, best_volume = combo, volume
-        if best is None:
-            return None
-        return {
-            k: tuple(float(v) for v in per_dim[d][0][j])
-            for d, (k, j) in enumerate(zip(self.params, best, strict=True))
-        }
-
     def _conclude(self) -> None:
         m = self.model
-        box = self._widest(self.box)
-        x = np.array([v for v, _ in self.results])
-        ok = np.array([o for _, o in self.results])
+        x = np.array([v for v, _ in self.results]).reshape(-1, len(self.params))
+        ok = np.array([o for _, o in self.results], dtype=bool)
+        box = _widest_box(x, ok, self.params, self.skill.paper_range, RELIABILITY)
         if box is None:
             m.verified, m.reliability = None, 0.0
             inside = np.zeros(len(x), dtype=bool)
         else:
-            inside = np.logical_and.reduce(
-                [(x[:, i] >= box[k][0]) & (x[:, i] <= box[k][1]) for i, k in enumerate(self.params)]
-            )
+            inside = _inside(x, box, self.params)
             m.verified = box
             m.reliability = float(ok[inside].mean())
         m.validation = {
             "trials": len(self.results),
+            "asked_in": {k: list(v) for k, v in self.box.items()},
             "in_range": int(inside.sum()),
             "successes": int(ok.sum()),
             "points": len(m.points),
         }
+
+
+def _inside(x: np.ndarray, box: dict[str, tuple[float, float]], params) -> np.ndarray:
+    return np.logical_and.reduce(
+        [(x[:, i] >= box[k][0]) & (x[:, i] <= box[k][1]) for i, k in enumerate(params)]
+    )
+
+
+def _widest_box(
+    x: np.ndarray, ok: np.ndarray, params, paper: dict, share: float
+) -> dict[str, tuple[float, float]] | None:
+    """The widest box (volume in units of the paper's ranges), edges at quantiles of ``x``, in
+    which at least ``share`` of the rows of ``x`` inside it are ``ok``; None if there is none."""
+    if len(x) < MIN_INSIDE:
+        return None
+    per_dim = []  # for each parameter: (edge pairs, inside matrix, normalised widths)
+    for i, k in enumerate(params):
+        cuts = np.unique(np.quantile(x[:, i], np.linspace(0, 1, CUTS)))
+        pairs = list(itertools.combinations(cuts, 2))
+        inside = np.array([(x[:, i] >= a) & (x[:, i] <= b) for a, b in pairs])
+        unit = np.ptp(paper[k]) if k in paper else 1.0
+        per_dim.append((pairs, inside, np.array([(b - a) / unit for a, b in pairs])))
+    best, best_volume = None, -1.0
+    for combo in itertools.product(*[range(len(p[0])) for p in per_dim]):
+        volume = float(np.prod([per_dim[d][2][j] for d, j in enumerate(combo)]))
+        if volume <= best_volume:
+            continue
+        mask = np.logical_and.reduce([per_dim[d][1][j] for d, j in enumerate(combo)])
+        n = int(mask.sum())
+        if n >= MIN_INSIDE and ok[mask].sum() >= share * n:
+            best, best_volume = combo, volume
+    if best is None:
+        return None
+    return {
+        k: tuple(float(v) for v in per_dim[d][0][j])
+        for d, (k, j) in enumerate(zip(params, best, strict=True))
+    }

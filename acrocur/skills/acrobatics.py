@@ -77,12 +77,11 @@ class Acrobatics(Skill):
             name = pool[int(rng.integers(len(pool)))]
             model = self.bound(name)
             values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in model.range.items()}
-            skill_init = ("speed",) if name != "flip" else ()
             chain.append(
                 {
                     "skill": name,
-                    "init": {k: values[k] for k in skill_init},
-                    "request": {k: v for k, v in values.items() if k not in skill_init},
+                    "init": model.approach(values),  # the learned approach nearest the request
+                    "request": values,
                     "action": model.answer(values).to_list(),
                 }
             )
@@ -128,7 +127,9 @@ class Acrobatics(Skill):
             achieved[f"length_{i}"], achieved[f"height_{i}"] = r.length, r.height
             tol = _tolerance(link["skill"])
             got = {"length": r.length, "height": r.height}
-            on_target += all(abs(got[k] - v) <= tol[k] for k, v in link["request"].items())
+            on_target += all(
+                abs(got[k] - v) <= tol[k] for k, v in link["request"].items() if k in got
+            )
         achieved.update(landed=float(landed), on_target=float(on_target))
         failure = seq.failure(ep)
         return TrialOutcome(

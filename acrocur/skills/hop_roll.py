@@ -39,13 +39,22 @@ class HopRoll(FromHop):
         )
 
     def seed_action(self) -> Action:
-        """A placeholder until the seed search lands (see docs/decisions.md)."""
+        """A full stiff fold forward (the body down in front, its top planted just ahead of the
+        foot); a soft pull back past straight, which vaults the leg over the planted body; a very
+        soft fold for the landing; a stiff hold the landing mostly ends before it starts: a
+        forward roll of 0.6–1.1 m from 0.5–1.5 m/s hops on C1 (a short CMA-ES search at several
+        hop speeds, see docs/decisions.md)."""
         t, kp = self.tau, self._kp
         return Action(
             (
-                Piece(round(0.2 * t, 4), 1.5, round(kp(40.0), 2)),
-                Piece(round(0.4 * t, 4), -1.0, round(kp(40.0), 2)),
-                Piece(round(0.6 * t, 4), 2.0, round(kp(40.0), 2)),
-                Piece(0.0, 0.5, round(kp(30.0), 2)),
+                Piece(round(1.4767 * t, 4), 2.5, round(kp(80.0), 2)),
+                Piece(round(2.2797 * t, 4), -0.7014, round(kp(14.91), 2)),
+                Piece(round(2.2967 * t, 4), 2.3291, round(kp(5.0), 2)),
+                Piece(0.0, 0.4385, round(kp(74.8), 2)),
             )
         )
+
+    def seed_init(self) -> dict[str, float]:
+        # The seed was made from 1.0 m/s hops; where the run's hops do not reach it, the nearest.
+        lo, hi = self.init_space()["speed"]
+        return {"speed": min(hi, max(lo, 1.0))}
