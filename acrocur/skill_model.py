@@ -211,9 +211,17 @@ class NearestModel:
         return {k: list(v) for k, v in self.verified.items()} if self.verified else None
 
     def nearest(self, request: dict[str, float]) -> Point:
+        """The point nearest in the task parameters among those whose initial conditions lie
+        within one scale of the request's (the approach is the point's own, so only the task
+        parameters' error is the outcome's); all points where none does."""
         q = np.array([request[k] for k in self.params], dtype=float)
-        d2 = (((self._x - q) / self._scale) ** 2).sum(axis=1)
-        return self.points[int(d2.argmin())]  # ties: the earliest trial
+        d = (self._x - q) / self._scale
+        is_init = np.array([k in self.init_params for k in self.params])
+        d2 = (d[:, ~is_init] ** 2).sum(axis=1)
+        near = (np.abs(d[:, is_init]) <= 1.0).all(axis=1)
+        if not near.any():
+            d2, near = (d**2).sum(axis=1), np.ones(len(d2), dtype=bool)
+        return self.points[int(np.where(near, d2, np.inf).argmin())]  # ties: the earliest trial
 
     def answer(self, request: dict[str, float]) -> Action:
         return self.nearest(request).action
