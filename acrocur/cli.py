@@ -61,12 +61,12 @@ def _jsonable(x):
 @click.group(cls=Group, context_settings=CONTEXT)
 @click.version_option(package_name="acrocur")
 def cli():
-    """acrocur: a planar acrobot learns hops (and, in time, flips, rolls and acrobatics)
+    """acrocur: a planar acrobot learns hops, flips, hop-flips, hop-rolls and acrobatics
     through a two-level curriculum, keeping every trial in Parquet.
 
     \b
     Example:
-      acrocur learn runs/c1 --morphology C1 --trials 2000 --seed 1
+      acrocur learn runs/c1 --morphology C1 --seed 1     # all skills, 20,000 trials
       acrocur report runs/c1
       acrocur query runs/c1 hop --speed 1.2 --simulate
       acrocur sql runs/c1 "SELECT phase, count(*) FROM experiences GROUP BY ALL"
@@ -121,6 +121,7 @@ def learn(run, morphology, trials, skills, workers, seed, timestep, backend, add
 
     \b
     Example:
+      acrocur learn runs/c1 --morphology C1 --seed 1
       acrocur learn runs/c1 --morphology C1 --skills hop --trials 2000 --seed 1
       acrocur learn runs/big --trials 300000 --backend ray --address HEAD:6379
     """
@@ -213,12 +214,16 @@ def _emit_chain(answer: dict, as_json: bool) -> None:
 @_picture_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
 def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_json):
-    """Ask RUN's SKILL model for the action achieving the given parameters.
+    """Ask RUN's SKILL model for the action achieving the given parameters (hop: --speed;
+    flip: --length; hop-flip, hop-roll: --speed --length --height; acrobatics: --seed draws a
+    random chain of 5 skills from the learned models).
 
     \b
     Example:
       acrocur query runs/c1 hop --speed 1.2 --simulate --json
       acrocur query runs/c1 hop --speed 1.2 --simulate --strobe hop.png --video hop.mp4
+      acrocur query runs/c1 hop-roll --speed 0.7 --length 1.2 --height 1.22 --simulate
+      acrocur query runs/c1 acrobatics --seed 5 --simulate --json
     """
     request = {
         k: v for k, v in (("speed", speed), ("length", length), ("height", height)) if v is not None

@@ -11,6 +11,7 @@ unless it is set).
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import mujoco
@@ -114,7 +115,9 @@ def strobe(path: Path, morph: Morphology, motion: Motion, *, title: str) -> Path
                     solid_capstyle="round",
                     zorder=4 if end else 3,
                 )
-        ax.set_title(title, fontsize=10)
+        # a long title (a hop-roll's three parameters, asked and achieved) wraps to the figure
+        chars = max(40, int(fig.get_size_inches()[0] * 11))
+        ax.set_title("\n".join(textwrap.wrap(title, chars)), fontsize=10)
         ax.set_yticks([0, 0.5, 1.0, 1.5, 2.0][: int(top / 0.5) + 1])
         ax.set_ylabel("height (m)", fontsize=8)
         ax.tick_params(labelsize=8)
