@@ -239,3 +239,46 @@ def test_an_acrobatics_query_without_learned_skills_to_chain_is_refused(hop_flip
         learning.query_chain(hop_flip_skill_run, 5)
     with pytest.raises(RunError, match="--seed"):
         learning.query_chain(hop_flip_skill_run, None)
+
+
+def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
+    """Every phase (the ladder, the nearest model's validation) replays from the logged batches
+    to the same asks: learning again adds no trial and finds no difference."""
+    before = _rows(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences")
+    learn_small(hop_flip_skill_run, skills=["hop", "flip", "hop-flip"], trials=1440)
+    assert _rows(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences") == before
+
+
+def test_chains_are_drawn_inside_the_verified_ranges_and_their_share_is_the_reliability(
+    c1, hop_flip_skill_run
+):
+    from acrocur.phases.chains import Chains
+    from acrocur.experience_log import model_text
+
+    run = hop_flip_skill_run
+    models = {n: skill_model.load(run, n) for n in ("hop", "flip", "hop-flip")}
+    if not models["hop-flip"].range:
+        pytest.skip("this small run's hop-flip verified no box")
+    acro = make_skill("acrobatics", c1)
+    acro.bind(tuple((n, model_text(m.to_dict())) for n, m in models.items()))
+    phase = Chains(acro, seed=(1, 4, 0), budget=4)
+    drafts = phase.ask(0)
+    assert len(drafts) == 4
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+    hop_only = (("hop", model_text(models["hop"].to_dict())),)
+    specs, outs = [], []
+    for i, d in enumerate(drafts):
+        chain = json.loads(d.chain)
+        assert len(chain) == 5 and all(c["skill"] != "flip" for c in chain[1:])
+        for c in chain:
+            box = models[c["skill"]].range
+            assert all(box[k][0] <= v <= box[k][1] for k, v in c["request"].items())
+            assert c["init"] == models[c["skill"]].approach(c["request"])
+        spec = TrialSpec(i, "acrobatics", "chains", d.action, context=hop_only, chain=d.chain)
+        specs.append(spec)
+        outs.append(acro.run_trial(sim, spec))
+    phase.tell(specs, outs)
+    assert phase.model.reliability == sum(o.success for o in outs) / 4
+    assert phase.model.validation["trials"] == 4
+    again = skill_model.model_from_dict(json.loads(json.dumps(phase.model.to_dict())))
+    assert again.to_dict() == phase.model.to_dict()
