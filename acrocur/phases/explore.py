@@ -163,10 +163,13 @@ class Explore(Phase):
             target = ladder.aim(self._reached(d, ladder.direction), self.init_space[ladder.name])
             if target is None:
                 continue
-            start = self._frontier_along(d, ladder.direction).x[: self.skill.space.dim]
+            elite = self._frontier_along(d, ladder.direction).x
+            n_action = self.skill.space.dim
+            # the init part: the elite's, with the ladder's parameter at its target
+            init = elite[n_action:].copy()
             lo, hi = self.init_space[ladder.name]
-            u = np.array([(target - lo) / (hi - lo)])
-            asked = [np.concatenate([a, u]) for a in ladder.ask(start)]
+            init[list(self.init_space).index(ladder.name)] = (target - lo) / (hi - lo)
+            asked = [np.concatenate([a, init]) for a in ladder.ask(elite[:n_action])]
             self._plan.append((ladder, len(asked)))
             xs.extend(asked)
         emitters = self._open_emitters()

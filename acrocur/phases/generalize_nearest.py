@@ -3,8 +3,9 @@
 1. **Choose.** The candidates are the skill's successes in the log (a DuckDB query: initial
    speed, length, height, spread). The parameter space is cut into cells of ``THIN`` × each
    parameter's tolerance; each cell keeps its steadiest success (lowest spread). A request gets
-   the action of the success nearest it, distances in units of the tolerances, run from that
-   success's own initial conditions (:class:`~acrocur.skill_model.NearestModel`).
+   the action of the success nearest it in the task parameters, among those whose initial
+   conditions are within tolerance of the request's, run from that success's own initial
+   conditions (:class:`~acrocur.skill_model.NearestModel`).
 2. **The box to verify**, from the points alone: of ``COVER_SAMPLES`` random requests over the
    box the points span, those whose nearest point lies within tolerance in every parameter are
    covered; the widest box (by volume, in units of the paper's ranges) in which at least
@@ -100,9 +101,8 @@ class GeneralizeNearest(Phase):
         scale = np.array([self.tol[k] for k in self.params])
         covered = []
         for q in requests:
-            d = np.abs(x - q) / scale
-            nearest = int((d**2).sum(axis=1).argmin())
-            covered.append(bool((d[nearest] <= 1.0).all()))
+            point = self.model.nearest(dict(zip(self.params, q, strict=True)))
+            covered.append(bool((np.abs(np.array(point.values) - q) <= scale).all()))
         box = _widest_box(
             requests, np.array(covered), self.params, self.skill.paper_range, COVERAGE
         )
