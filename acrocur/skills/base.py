@@ -82,8 +82,9 @@ class Skill(ABC):
         return held[1]
 
     def bind(self, context: tuple[tuple[str, str], ...]) -> None:
-        """Take the frozen models a run's trials of this skill will carry: seeds and the init
-        parameters' ranges may be derived from them (a hop-flip starts from the flip)."""
+        """Take the frozen models of the skills this one needs, as the run has them: seeds, the
+        init parameters' ranges and acrobatics' chains are drawn from them (a hop-flip starts
+        from the flip)."""
         for name, text in context:
             self._models[name] = (text, model_from_dict(json.loads(text)))
 
