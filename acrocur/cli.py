@@ -245,11 +245,16 @@ def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_j
     if as_json:
         _emit_json(answer)
     else:
-        rng = answer["range"] or "none"
+        rng = report_mod.range_text(answer["range"])
+        asked = describe(answer["request"], answer["request"])
         click.echo(
-            f"{skill} {request}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified range "
-            f"{rng}"
+            f"{skill}, {asked}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified range "
+            f"({rng})"
         )
+        if answer["approach"]:
+            # a hop-flip or hop-roll runs from the nearest learned approach
+            approach = describe(answer["approach"], answer["approach"])
+            click.echo(f"  from the learned approach nearest the request: {approach}")
         for i, p in enumerate(answer["action"]):
             click.echo(
                 f"  piece {i}: duration {p['duration']:.4f} s  theta {p['theta']:+.4f} rad  "

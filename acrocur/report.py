@@ -98,8 +98,8 @@ def format_table(doc: dict[str, Any]) -> str:
                 str(s["total"]),
                 str(s["successes"]),
                 phases,
-                _range_text(s.get("range")),
-                _range_text(s.get("paper")),
+                range_text(s.get("range")),
+                range_text(s.get("paper")),
                 rel,
             )
         )
@@ -115,7 +115,7 @@ def format_table(doc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _range_text(r: dict[str, list[float]] | None) -> str:
+def range_text(r: dict[str, list[float]] | None) -> str:
     if not r:
         return "none"
     return ", ".join(f"{k} {lo:.2f}–{hi:.2f}" for k, (lo, hi) in r.items())

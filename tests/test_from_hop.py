@@ -252,8 +252,8 @@ def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
 def test_chains_are_drawn_inside_the_verified_ranges_and_their_share_is_the_reliability(
     c1, hop_flip_skill_run
 ):
-    from acrocur.phases.chains import Chains
     from acrocur.experience_log import model_text
+    from acrocur.phases.chains import Chains
 
     run = hop_flip_skill_run
     models = {n: skill_model.load(run, n) for n in ("hop", "flip", "hop-flip")}
