@@ -306,6 +306,12 @@ def run_phase(
     log; generalize from the log's candidates, and writes the model."""
     doc, morph = open_run(run_dir)
     skill = make_skill(skill_name, morph)
+    if skill.model_kind == "chains":
+        raise RunError(
+            f"{skill_name} has no {phase} phase: its trials are random chains of the learned "
+            f"skills, run by acrocur learn (or drawn one at a time: acrocur query {run_dir} "
+            f"{skill_name} --seed N --simulate)"
+        )
     skill.bind(trial_context(run_dir, skill))
     trials = trials or PHASE_DEFAULT_TRIALS[phase]
     batches = read_batches(run_dir)

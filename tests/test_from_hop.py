@@ -282,3 +282,8 @@ def test_chains_are_drawn_inside_the_verified_ranges_and_their_share_is_the_reli
     assert phase.model.validation["trials"] == 4
     again = skill_model.model_from_dict(json.loads(json.dumps(phase.model.to_dict())))
     assert again.to_dict() == phase.model.to_dict()
+
+
+def test_acrobatics_has_no_phase_to_run_by_hand(hop_flip_skill_run):
+    with pytest.raises(RunError, match="acrobatics has no explore phase"):
+        learning.run_phase(hop_flip_skill_run, "acrobatics", "explore", trials=10)
