@@ -8,14 +8,24 @@ tells the phase. Trial ids and batch numbers count up through the run, so a seed
 
 from __future__ import annotations
 
+import json
+import math
 import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from acrocur import skill_model
+import numpy as np
+
+from acrocur import recovery, skill_model
 from acrocur.action import Action
-from acrocur.experience_log import ExperienceLog, connect, model_text, read_batches
+from acrocur.experience_log import (
+    ExperienceLog,
+    connect,
+    landing_state,
+    model_text,
+    read_batches,
+)
 from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
 from acrocur.phases.base import Phase
@@ -24,9 +34,13 @@ from acrocur.phases.explore import Explore
 from acrocur.phases.generalize import Candidate, Generalize
 from acrocur.phases.generalize_nearest import Candidate as NearestCandidate
 from acrocur.phases.generalize_nearest import GeneralizeNearest
+from acrocur.physics import FigureState
 from acrocur.runner import Runner
+from acrocur.simulator import Simulator
 from acrocur.skills import SKILLS, make_skill
 from acrocur.skills.base import Skill
+from acrocur.skills.from_hop import PRE_HOPS
+from acrocur.skills.sequence import FULL_TURN_SLACK
 from acrocur.trial import TrialOutcome, TrialSpec
 
 DEFAULT_PLAN = Path(__file__).with_name("curriculum.toml")
@@ -153,6 +167,8 @@ class Curriculum:
         return models
 
     def learn_skill(self, skill: Skill, index: int, budget: int) -> skill_model.Model | None:
+        if skill.fits_recovery:
+            self.fit_recovery(skill)
         skill.bind(trial_context(self.run_dir, skill))
         if skill.model_kind == "chains":
             chains = Chains(skill, seed=(self.seed, index, 0), budget=budget)
@@ -184,6 +200,20 @@ class Curriculum:
             return None
         skill_model.save(self.run_dir, generalize.model)
         return generalize.model
+
+    def fit_recovery(self, skill: Skill) -> None:
+        """Fit R from the log's landing states for ``skill``'s trials (once: a resumed run finds
+        it in models/), from the hop model the skill's trials use."""
+        path = recovery_path(self.run_dir, skill)
+        if path.is_file():
+            return
+        hop = skill_model.load(self.run_dir, "hop")
+        sim = Simulator(self.morph, timestep=self.log.timestep)
+        model = recovery.fit(sim, hop, recovery_landings(self.run_dir))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(json.dumps(model.to_dict()) + "\n")
+        tmp.replace(path)
 
     def drive(self, skill: Skill, phase: Phase) -> None:
         context = trial_context(self.run_dir, skill, skill.carried)
@@ -244,7 +274,42 @@ def trial_context(
         if model.verified is None:
             raise CurriculumError(f"{skill.name} needs {name}, whose model has no verified range")
         context.append((name, model_text(model.to_dict())))
+    path = recovery_path(run_dir, skill)
+    if skill.fits_recovery and path.is_file():
+        context.append(("recovery", model_text(json.loads(path.read_text()))))
     return tuple(context)
+
+
+def recovery_path(run_dir: Path, skill: Skill) -> Path:
+    """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials before it was learned."""
+    return Path(run_dir) / skill_model.MODELS / f"recovery-{skill.name}.json"
+
+
+# The landing that ends a skill's own stage, per skill whose trials recover after it.
+SKILL_LANDING = {"flip": 1, "hop-flip": PRE_HOPS + 1, "hop-roll": PRE_HOPS + 1}
+
+
+def recovery_landings(run_dir: Path) -> list[tuple[int, FigureState]]:
+    """Landing states R is fitted from: where a flip, hop-flip or hop-roll of the search phases
+    landed after a full turn, ``recovery.STATES`` of them evenly over the log (by trial id)."""
+    which = " OR ".join(
+        f"(e.skill = '{name}' AND l.landing = {k})" for name, k in SKILL_LANDING.items()
+    )
+    query = (
+        "SELECT e.trial_id, l.* FROM experiences e JOIN landings l USING (trial_id) "
+        f"WHERE e.phase IN ('achieve', 'explore') AND ({which}) "
+        f"AND abs(e.measures['turn']) >= {2 * math.pi - FULL_TURN_SLACK} ORDER BY e.trial_id"
+    )
+    con = connect(run_dir)
+    try:
+        cursor = con.execute(query)
+        names = [c[0] for c in cursor.description]
+        rows = [dict(zip(names, r, strict=True)) for r in cursor.fetchall()]
+    finally:
+        con.close()
+    if len(rows) > recovery.STATES:
+        rows = [rows[i] for i in np.linspace(0, len(rows) - 1, recovery.STATES).astype(int)]
+    return [(r["trial_id"], landing_state(r)) for r in rows]
 
 
 def generalize_phase(skill: Skill, run_dir: Path, *, seed: tuple[int, ...], budget: int) -> Phase:

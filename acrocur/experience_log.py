@@ -267,8 +267,9 @@ def _quote(s: str) -> str:
     return "'" + s.replace("'", "''") + "'"
 
 
-def _landing_from_row(r: dict[str, Any]) -> LandingRecord:
-    state = FigureState(
+def landing_state(r: dict[str, Any]) -> FigureState:
+    """The figure's state at a landing, from its row of the landings table."""
+    return FigureState(
         time=r["time"],
         qpos=tuple(r["qpos"]),
         qvel=tuple(r["qvel"]),
@@ -280,6 +281,10 @@ def _landing_from_row(r: dict[str, Any]) -> LandingRecord:
         pitch=r["pitch"],
         hip=r["hip"],
     )
+
+
+def _landing_from_row(r: dict[str, Any]) -> LandingRecord:
+    state = landing_state(r)
     return LandingRecord(
         r["landing"], state, r["takeoff_time"], r["takeoff_foot_x"], r["peak_height"]
     )

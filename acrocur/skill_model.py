@@ -316,7 +316,14 @@ Model = ChainModel | NearestModel | ChainReliability
 
 
 def model_from_dict(d: dict[str, Any]) -> Model:
-    kinds = {"chain": ChainModel, "nearest": NearestModel, "acrobatics": ChainReliability}
+    from acrocur.recovery import RecoveryModel  # it builds on ChainModel: imported here
+
+    kinds = {
+        "chain": ChainModel,
+        "nearest": NearestModel,
+        "acrobatics": ChainReliability,
+        "recovery": RecoveryModel,
+    }
     kind = d.get("kind", "chain")
     if kind not in kinds:
         raise ModelError(f"unknown model kind {kind!r}")

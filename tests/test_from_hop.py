@@ -287,3 +287,35 @@ def test_chains_are_drawn_inside_the_verified_ranges_and_their_share_is_the_reli
 def test_acrobatics_has_no_phase_to_run_by_hand(hop_flip_skill_run):
     with pytest.raises(RunError, match="acrobatics has no explore phase"):
         learning.run_phase(hop_flip_skill_run, "acrobatics", "explore", trials=10)
+
+
+def test_hop_flip_recovers_with_an_r_fitted_from_the_flips_landing_states(c1, hop_flip_skill_run):
+    """R is fitted once, before hop-flip, from the flips' landings in the log; every hop-flip
+    trial carries it, and a fitted state hopped on again stands as long as the fit says."""
+    import numpy as np
+
+    from acrocur.experience_log import read_context
+    from acrocur.recovery import RECOVERY_HOPS, RecoveryModel
+
+    run = hop_flip_skill_run
+    path = run / "models" / "recovery-hop-flip.json"
+    r = RecoveryModel.from_dict(json.loads(path.read_text()))
+    assert r.trial_ids and len(r.states) == len(r.trial_ids) == len(r.hops)
+    flips = {
+        t
+        for (t,) in _rows(
+            run,
+            "SELECT trial_id FROM experiences WHERE skill = 'flip' AND abs(measures['turn']) > 5.4",
+        )
+    }
+    assert set(r.trial_ids) <= flips
+    ((digest,),) = _rows(run, "SELECT DISTINCT context FROM experiences WHERE skill = 'hop-flip'")
+    assert [n for n, _ in read_context(run, digest)] == ["hop", "flip", "recovery"]
+    # the first fitted state, hopped on again at the fit's first speed
+    hop = skill_model.load(run, "hop")
+    (landing,) = [L for L in read_trial(run, r.trial_ids[0])[1].landings if L.index == 1]
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+    sim.reset(np.array(landing.state.qpos), np.array(landing.state.qvel))
+    action = hop.action_for(r.speeds[0])
+    ep = sim.run(lambda L, k: action if k < RECOVERY_HOPS else None)
+    assert len(ep.landings) + int(ep.completed) == r.hops[0][0]

@@ -40,6 +40,7 @@ class Acrobatics(Skill):
     task_params = ()
     needs = ("hop", "flip", "hop-flip", "hop-roll")
     carried = ("hop",)
+    fits_recovery = True
     explore_grid: dict = {}
     tolerance: dict = {}
     paper_range: dict = {}
@@ -114,7 +115,7 @@ class Acrobatics(Skill):
 
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
         chain = json.loads(spec.chain)
-        seq = Sequence(self.stages(chain), self.model_of(spec, "hop"))
+        seq = Sequence(self.stages(chain), self.model_of(spec, "hop"), self.recovery_of(spec))
         sim.reset(*sim.rest_state())
         ep = seq.run(sim)
         results = seq.skill_results(ep)

@@ -57,6 +57,9 @@ class Skill(ABC):
     # every skill's model to draw its chains, but its trials carry their actions and call on
     # hop alone.
     carried: ClassVar[tuple[str, ...] | None] = None
+    # Whether its trials recover with an R fitted from the log's landing states before it is
+    # learned (skills after the flip), rather than by the rule.
+    fits_recovery: ClassVar[bool] = False
     # The model its generalize phase fits: "chain" (one task parameter, validated with a third
     # of the skill's trials) or "nearest" (several parameters, from the archive).
     model_kind: ClassVar[str] = "chain"
@@ -80,6 +83,12 @@ class Skill(ABC):
             held = (text, model_from_dict(json.loads(text)))
             self._models[name] = held
         return held[1]
+
+    def recovery_of(self, spec: TrialSpec):
+        """The fitted R the spec carries, None where it carries none (the rule then)."""
+        if not any(name == "recovery" for name, _ in spec.context):
+            return None
+        return self.model_of(spec, "recovery")
 
     def bind(self, context: tuple[tuple[str, str], ...]) -> None:
         """Take the frozen models of the skills this one needs, as the run has them: seeds, the

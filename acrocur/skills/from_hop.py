@@ -38,6 +38,7 @@ class FromHop(Skill):
     # The paper's generalize phase for these skills uses no new trials; acrocur spends this
     # share on validating the model all the same, since a verified range needs trials.
     validation_share = 0.15
+    fits_recovery = True
     body_contact: ClassVar[bool] = False  # the body may touch the ground in the skill (a roll)
     length_from_start: ClassVar[bool] = False  # αl from the foot at the skill's start
 
@@ -62,6 +63,7 @@ class FromHop(Skill):
         return Sequence(
             [*Sequence.hops(speed, PRE_HOPS), skill, *Sequence.recovery()],
             self.model_of(spec, "hop"),
+            self.recovery_of(spec),
         )
 
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acrocur.action import Action
-from acrocur.recovery import RECOVERY_HOPS, recovery_speed
+from acrocur.recovery import RECOVERY_HOPS, RecoveryModel, recovery_speed
 from acrocur.simulator import Episode, Simulator
 from acrocur.skill_model import ChainModel
 
@@ -57,9 +57,10 @@ class SkillResult:
 class Sequence:
     """The controller of one trial's stages, and the reading of its episode."""
 
-    def __init__(self, stages: list[Stage], hop: ChainModel):
+    def __init__(self, stages: list[Stage], hop: ChainModel, recovery: RecoveryModel | None = None):
         self.stages = stages
         self.hop = hop
+        self.recovery = recovery  # the fitted R, where the trial carries one; else the rule
         self._start: dict[int, tuple[float, float]] = {}  # skill stage -> (pitch, foot x)
         self._recovery: float | None = None
         self.turn_failed_at: int | None = None  # the stage a turn check ended the trial at
@@ -102,7 +103,7 @@ class Sequence:
             if abs(abs(state.pitch - pitch0) - 2 * math.pi) > FULL_TURN_SLACK:
                 self.turn_failed_at = k - 1
                 return None
-            self._recovery = recovery_speed(self.hop, state)
+            self._recovery = self.recovery_speed(state)
         if stage.kind == "skill":
             self._start[k] = (state.pitch, state.foot_x)
             return stage.action
@@ -113,6 +114,11 @@ class Sequence:
                 self._recovery + stage.share * (stage.speed - self._recovery)
             )
         return self.hop.action_for(self._recovery)
+
+    def recovery_speed(self, state) -> float:
+        """m/s: R of a landing state, fitted where the trial carries a fitted R."""
+        rule = recovery_speed(self.hop, state)
+        return rule if self.recovery is None else self.recovery.speed_for(state, default=rule)
 
     # --- reading the episode -----------------------------------------------------------------
     def failure(self, ep: Episode) -> str | None:
@@ -146,7 +152,7 @@ class Sequence:
                     height=land.peak_height,
                     turn=turn,
                     full_turn=abs(abs(turn) - 2 * math.pi) <= FULL_TURN_SLACK,
-                    recovery_speed=recovery_speed(self.hop, land.state),
+                    recovery_speed=self.recovery_speed(land.state),
                     spread=hop_spread(recovery),
                     body_touched=k in ep.body_touched,
                 )
