@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
-from acrocur.action import Action
 from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, landing_records
 from acrocur.skills.sequence import Sequence, Stage
@@ -113,6 +112,3 @@ class FromHop(Skill):
 
     def quality(self, outcome: TrialOutcome) -> float:
         return -outcome.achieved["spread"]
-
-    def seed_candidates(self) -> list[tuple[Action, dict[str, float]]]:
-        return [(self.seed_action(), self.seed_init())]
