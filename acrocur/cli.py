@@ -192,7 +192,8 @@ def _emit_chain(answer: dict, as_json: bool) -> None:
         return
     click.echo(f"acrobatics chain, seed {answer['seed']}:")
     for i, link in enumerate(answer["chain"], start=1):
-        click.echo(f"  {i}. {link['skill']:<9} {describe(link['request'], link['request'])}")
+        asked = describe(link["request"], ("speed", "length", "height"))
+        click.echo(f"  {i}. {link['skill']:<9} {asked}")
     if "outcome" in answer:
         o = answer["outcome"]
         click.echo(
