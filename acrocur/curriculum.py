@@ -204,7 +204,7 @@ class Curriculum:
     def fit_recovery(self, skill: Skill) -> None:
         """Fit R from the log's landing states for ``skill``'s trials (once: a resumed run finds
         it in models/), from the hop model the skill's trials use."""
-        path = recovery_path(self.run_dir, skill)
+        path = recovery_path(self.run_dir, skill.name)
         if path.is_file():
             return
         hop = skill_model.load(self.run_dir, "hop")
@@ -274,15 +274,16 @@ def trial_context(
         if model.verified is None:
             raise CurriculumError(f"{skill.name} needs {name}, whose model has no verified range")
         context.append((name, model_text(model.to_dict())))
-    path = recovery_path(run_dir, skill)
-    if skill.fits_recovery and path.is_file():
-        context.append(("recovery", model_text(json.loads(path.read_text()))))
+    for name in skill.recovery_skills:
+        path = recovery_path(run_dir, name)
+        if path.is_file():
+            context.append((f"recovery-{name}", model_text(json.loads(path.read_text()))))
     return tuple(context)
 
 
-def recovery_path(run_dir: Path, skill: Skill) -> Path:
+def recovery_path(run_dir: Path, skill: str) -> Path:
     """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials before it was learned."""
-    return Path(run_dir) / skill_model.MODELS / f"recovery-{skill.name}.json"
+    return Path(run_dir) / skill_model.MODELS / f"recovery-{skill}.json"
 
 
 # The landing that ends a skill's own stage, per skill whose trials recover after it.

@@ -219,7 +219,8 @@ def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
         context=trial_context(run, acro, acro.carried),
         chain=acro.chain_text(chain),
     )
-    assert [n for n, _ in spec.context] == ["hop"]  # the chain carries its own actions
+    # the chain carries its own actions: of the models, hop's and the chained skills' R only
+    assert [n for n, _ in spec.context] == ["hop", "recovery-hop-flip"]
     out = acro.run_trial(Simulator(c1, timestep=DEFAULT_TIMESTEP), spec)
     assert out.achieved["skills"] == 2
     assert out.achieved["landed"] >= 1 and "length_1" in out.achieved  # the flip from rest
@@ -310,7 +311,7 @@ def test_hop_flip_recovers_with_an_r_fitted_from_the_flips_landing_states(c1, ho
     }
     assert set(r.trial_ids) <= flips
     ((digest,),) = _rows(run, "SELECT DISTINCT context FROM experiences WHERE skill = 'hop-flip'")
-    assert [n for n, _ in read_context(run, digest)] == ["hop", "flip", "recovery"]
+    assert [n for n, _ in read_context(run, digest)] == ["hop", "flip", "recovery-hop-flip"]
     # the first fitted state, hopped on again at the fit's first speed
     hop = skill_model.load(run, "hop")
     (landing,) = [L for L in read_trial(run, r.trial_ids[0])[1].landings if L.index == 1]

@@ -40,7 +40,7 @@ class Acrobatics(Skill):
     task_params = ()
     needs = ("hop", "flip", "hop-flip", "hop-roll")
     carried = ("hop",)
-    fits_recovery = True
+    recovery_skills = ("hop-flip", "hop-roll")  # each recovers with the R it was learned with
     explore_grid: dict = {}
     tolerance: dict = {}
     paper_range: dict = {}
@@ -92,7 +92,9 @@ class Acrobatics(Skill):
     def chain_text(chain: list[dict]) -> str:
         return json.dumps(chain, sort_keys=True)
 
-    def stages(self, chain: list[dict[str, Any]]) -> list[Stage]:
+    def stages(self, chain: list[dict[str, Any]], recoveries: dict | None = None) -> list[Stage]:
+        """The chain's stages; ``recoveries``: the fitted R of each chained skill that has one."""
+        recoveries = recoveries or {}
         stages: list[Stage] = []
         for i, link in enumerate(chain):
             label = f"{link['skill']} #{i + 1}"
@@ -108,6 +110,7 @@ class Acrobatics(Skill):
                     action=Action.from_list(link["action"]),
                     body_contact=link["skill"] in ROLLS,
                     from_start=link["skill"] in ROLLS,
+                    recovery=recoveries.get(link["skill"]),
                 )
             )
             stages += Sequence.recovery(after=label)
@@ -115,7 +118,8 @@ class Acrobatics(Skill):
 
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
         chain = json.loads(spec.chain)
-        seq = Sequence(self.stages(chain), self.model_of(spec, "hop"), self.recovery_of(spec))
+        recoveries = {n: self.recovery_of(spec, n) for n in self.recovery_skills}
+        seq = Sequence(self.stages(chain, recoveries), self.model_of(spec, "hop"))
         sim.reset(*sim.rest_state())
         ep = seq.run(sim)
         results = seq.skill_results(ep)

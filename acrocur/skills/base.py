@@ -57,9 +57,11 @@ class Skill(ABC):
     # every skill's model to draw its chains, but its trials carry their actions and call on
     # hop alone.
     carried: ClassVar[tuple[str, ...] | None] = None
-    # Whether its trials recover with an R fitted from the log's landing states before it is
-    # learned (skills after the flip), rather than by the rule.
+    # Whether an R is fitted from the log's landing states before it is learned (the skills
+    # after the flip), for its trials to recover with instead of the rule.
     fits_recovery: ClassVar[bool] = False
+    # The skills whose fitted R its trials use (a hop-flip: its own; acrobatics: the chained).
+    recovery_skills: ClassVar[tuple[str, ...]] = ()
     # The model its generalize phase fits: "chain" (one task parameter, validated with a third
     # of the skill's trials) or "nearest" (several parameters, from the archive).
     model_kind: ClassVar[str] = "chain"
@@ -84,11 +86,13 @@ class Skill(ABC):
             self._models[name] = held
         return held[1]
 
-    def recovery_of(self, spec: TrialSpec):
-        """The fitted R the spec carries, None where it carries none (the rule then)."""
-        if not any(name == "recovery" for name, _ in spec.context):
+    def recovery_of(self, spec: TrialSpec, skill: str | None = None):
+        """The R fitted for ``skill`` (this one by default) the spec carries; None where it
+        carries none (the rule then)."""
+        name = f"recovery-{skill or self.name}"
+        if not any(n == name for n, _ in spec.context):
             return None
-        return self.model_of(spec, "recovery")
+        return self.model_of(spec, name)
 
     def bind(self, context: tuple[tuple[str, str], ...]) -> None:
         """Take the frozen models of the skills this one needs, as the run has them: seeds, the

@@ -58,11 +58,11 @@ class FromHop(Skill):
             action=spec.action,
             body_contact=self.body_contact,
             from_start=self.length_from_start,
+            recovery=self.recovery_of(spec),
         )
         return Sequence(
             [*Sequence.hops(speed, PRE_HOPS), skill, *Sequence.recovery()],
             self.model_of(spec, "hop"),
-            self.recovery_of(spec),
         )
 
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:

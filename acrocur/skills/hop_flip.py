@@ -16,6 +16,7 @@ from acrocur.skills.from_hop import FromHop
 class HopFlip(FromHop):
     name = "hop-flip"
     needs = ("hop", "flip")
+    recovery_skills = ("hop-flip",)  # its trials recover with the R fitted for it
     explore_grid = {
         "speed": (0.0, 3.0, 0.1),
         "length": (0.0, 4.0, 0.1),

@@ -17,6 +17,7 @@ from acrocur.skills.from_hop import FromHop
 class HopRoll(FromHop):
     name = "hop-roll"
     needs = ("hop",)
+    recovery_skills = ("hop-roll",)  # its trials recover with the R fitted for it
     body_contact = True
     length_from_start = True
     explore_grid = {

@@ -38,6 +38,9 @@ class Stage:
     body_contact: bool = False  # the body may touch the ground (a roll)
     from_start: bool = False  # a skill's length counts from its start, not its take-off
     share: float = 1.0  # how far a ramp hop has come from R to ``speed``
+    # the R a skill's recovery hops use, fitted where the skill was learned with one; None: the
+    # rule (the flip)
+    recovery: RecoveryModel | None = None
 
 
 @dataclass
@@ -57,10 +60,9 @@ class SkillResult:
 class Sequence:
     """The controller of one trial's stages, and the reading of its episode."""
 
-    def __init__(self, stages: list[Stage], hop: ChainModel, recovery: RecoveryModel | None = None):
+    def __init__(self, stages: list[Stage], hop: ChainModel):
         self.stages = stages
         self.hop = hop
-        self.recovery = recovery  # the fitted R, where the trial carries one; else the rule
         self._start: dict[int, tuple[float, float]] = {}  # skill stage -> (pitch, foot x)
         self._recovery: float | None = None
         self.turn_failed_at: int | None = None  # the stage a turn check ended the trial at
@@ -103,7 +105,7 @@ class Sequence:
             if abs(abs(state.pitch - pitch0) - 2 * math.pi) > FULL_TURN_SLACK:
                 self.turn_failed_at = k - 1
                 return None
-            self._recovery = self.recovery_speed(state)
+            self._recovery = self.recovery_speed(self.stages[k - 1], state)
         if stage.kind == "skill":
             self._start[k] = (state.pitch, state.foot_x)
             return stage.action
@@ -115,10 +117,10 @@ class Sequence:
             )
         return self.hop.action_for(self._recovery)
 
-    def recovery_speed(self, state) -> float:
-        """m/s: R of a landing state, fitted where the trial carries a fitted R."""
+    def recovery_speed(self, skill: Stage, state) -> float:
+        """m/s: R of the landing state that ends ``skill``'s stage, by its fitted R or the rule."""
         rule = recovery_speed(self.hop, state)
-        return rule if self.recovery is None else self.recovery.speed_for(state, default=rule)
+        return rule if skill.recovery is None else skill.recovery.speed_for(state, default=rule)
 
     # --- reading the episode -----------------------------------------------------------------
     def failure(self, ep: Episode) -> str | None:
@@ -152,7 +154,7 @@ class Sequence:
                     height=land.peak_height,
                     turn=turn,
                     full_turn=abs(abs(turn) - 2 * math.pi) <= FULL_TURN_SLACK,
-                    recovery_speed=self.recovery_speed(land.state),
+                    recovery_speed=self.recovery_speed(stage, land.state),
                     spread=hop_spread(recovery),
                     body_touched=k in ep.body_touched,
                 )
