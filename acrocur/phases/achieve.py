@@ -11,19 +11,14 @@ budget is spent.
 
 from __future__ import annotations
 
-import math
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
 
+from acrocur.phases import cmaes
 from acrocur.phases.base import Draft, Phase
 from acrocur.skills.base import Skill
 from acrocur.trial import TrialOutcome, TrialSpec
-
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore")  # cma warns when matplotlib is missing; we never plot
-    import cma
 
 SIGMA0 = 0.08  # initial step size, in unit-cube coordinates
 POPSIZE = 16
@@ -51,20 +46,11 @@ class Achieve(Phase):
             return [Draft(a, init=dict(i)) for a, i in self.candidates[: self.remaining]]
         if self._es is None or self._es.stop():
             # (re)start; each restart searches wider around the seed (IPOP-like)
-            rng = np.random.default_rng([*self.seed, self._restarts])
             sigma = SIGMA0 * 2**self._restarts
-            self._restarts += 1
-            self._es = cma.CMAEvolutionStrategy(
-                self.start,
-                min(sigma, 0.3),
-                {
-                    "bounds": [0.0, 1.0],
-                    "popsize": POPSIZE,
-                    "seed": math.nan,  # leave numpy's global generator alone
-                    "randn": lambda *shape: rng.standard_normal(shape),
-                    "verbose": -9,
-                },
+            self._es = cmaes.start(
+                self.start, min(sigma, 0.3), POPSIZE, (*self.seed, self._restarts)
             )
+            self._restarts += 1
         n = min(POPSIZE, self.remaining)
         self._asked = list(self._es.ask())
         drafts = []

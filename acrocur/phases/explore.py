@@ -20,22 +20,18 @@ success of the phase is offered to it. Each batch is made of
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from acrocur.phases import cmaes
 from acrocur.phases.base import Draft, Phase
 from acrocur.phases.ladder import POPSIZE as LADDER_POPSIZE
 from acrocur.phases.ladder import SIGMA as LADDER_SIGMA
 from acrocur.phases.ladder import Ladder
 from acrocur.skills.base import Skill
 from acrocur.trial import TrialOutcome, TrialSpec
-
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore")  # cma warns when matplotlib is missing; we never plot
-    import cma
 
 BATCH = 32
 EMITTER_POPSIZE = 12
@@ -69,19 +65,8 @@ class FrontierEmitter:
 
     def ask(self, start: np.ndarray, frontier: float) -> list[np.ndarray]:
         if self.es is None or self.stale >= PATIENCE:
-            rng = np.random.default_rng([*self.seed, self.restarts])
+            self.es = cmaes.start(start, self.sigma, EMITTER_POPSIZE, (*self.seed, self.restarts))
             self.restarts += 1
-            self.es = cma.CMAEvolutionStrategy(
-                start,
-                self.sigma,
-                {
-                    "bounds": [0.0, 1.0],
-                    "popsize": EMITTER_POPSIZE,
-                    "seed": math.nan,
-                    "randn": lambda *shape: rng.standard_normal(shape),
-                    "verbose": -9,
-                },
-            )
             self.best = self.direction * frontier
             self.stale = 0
         self._asked = [np.asarray(x) for x in self.es.ask()]

@@ -11,15 +11,11 @@ from there. A rung it cannot climb in ``PATIENCE`` generations is halved (down t
 
 from __future__ import annotations
 
-import math
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
 
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore")  # cma warns when matplotlib is missing; we never plot
-    import cma
+from acrocur.phases import cmaes
 
 STEP = 0.1  # a rung, in the parameter's unit (m/s)
 MIN_STEP = 0.025
@@ -60,20 +56,9 @@ class Ladder:
     def ask(self, start: np.ndarray) -> list[np.ndarray]:
         """Actions (unit cube) to try at the target, CMA-ES restarted at ``start`` per rung."""
         if self.es is None:
-            rng = np.random.default_rng([*self.seed, self.restarts])
+            self.es = cmaes.start(start, self.sigma, POPSIZE, (*self.seed, self.restarts))
             self.restarts += 1
             self.generations = 0
-            self.es = cma.CMAEvolutionStrategy(
-                start,
-                self.sigma,
-                {
-                    "bounds": [0.0, 1.0],
-                    "popsize": POPSIZE,
-                    "seed": math.nan,
-                    "randn": lambda *shape: rng.standard_normal(shape),
-                    "verbose": -9,
-                },
-            )
         self._asked = [np.asarray(x) for x in self.es.ask()]
         return self._asked
 
