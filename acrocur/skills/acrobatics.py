@@ -24,7 +24,7 @@ import numpy as np
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
 from acrocur.simulator import Simulator
-from acrocur.skills.base import Skill, landing_records
+from acrocur.skills.base import Skill, trial_outcome
 from acrocur.skills.from_hop import PRE_HOPS
 from acrocur.skills.sequence import Sequence, Stage
 from acrocur.trial import TrialOutcome, TrialSpec
@@ -137,15 +137,7 @@ class Acrobatics(Skill):
             )
         achieved.update(landed=float(landed), on_target=float(on_target))
         failure = seq.failure(ep)
-        return TrialOutcome(
-            trial_id=spec.trial_id,
-            success=failure is None,
-            failure=failure,
-            achieved=achieved,
-            landings=landing_records(ep),
-            sim_time=ep.time,
-            steps=ep.steps,
-        )
+        return trial_outcome(spec, ep, achieved, failure)
 
 
 def _tolerance(skill: str) -> dict[str, float]:

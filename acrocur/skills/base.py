@@ -172,6 +172,21 @@ class Skill(ABC):
         """Higher is better, among successes in one explore cell."""
 
 
+def trial_outcome(
+    spec: TrialSpec, ep: Episode, achieved: dict[str, float], failure: str | None
+) -> TrialOutcome:
+    """A trial's outcome from its episode: a success where there is no ``failure``."""
+    return TrialOutcome(
+        trial_id=spec.trial_id,
+        success=failure is None,
+        failure=failure,
+        achieved=achieved,
+        landings=landing_records(ep),
+        sim_time=ep.time,
+        steps=ep.steps,
+    )
+
+
 def landing_records(ep: Episode) -> tuple[LandingRecord, ...]:
     return tuple(
         LandingRecord(L.index, L.state, L.takeoff_time, L.takeoff_foot_x, L.peak_height)

@@ -22,7 +22,7 @@ import math
 from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
 from acrocur.simulator import Simulator
-from acrocur.skills.base import Skill, landing_records
+from acrocur.skills.base import Skill, trial_outcome
 from acrocur.skills.sequence import FULL_TURN_SLACK, Sequence, Stage
 from acrocur.trial import TrialOutcome, TrialSpec
 
@@ -84,15 +84,7 @@ class Flip(Skill):
         else:
             achieved = {"turn": ep.end.pitch - start_pitch}
         failure = seq.failure(ep)
-        return TrialOutcome(
-            trial_id=spec.trial_id,
-            success=failure is None,
-            failure=failure,
-            achieved=achieved,
-            landings=landing_records(ep),
-            sim_time=ep.time,
-            steps=ep.steps,
-        )
+        return trial_outcome(spec, ep, achieved, failure)
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
         # How far from a full turn, then how many recovery hops landed: a flip that lands but

@@ -19,7 +19,7 @@ import math
 from typing import ClassVar
 
 from acrocur.simulator import Simulator
-from acrocur.skills.base import Skill, landing_records
+from acrocur.skills.base import Skill, trial_outcome
 from acrocur.skills.sequence import Sequence, Stage
 from acrocur.trial import TrialOutcome, TrialSpec
 
@@ -83,15 +83,7 @@ class FromHop(Skill):
         failure = seq.failure(ep)
         if failure is None and self.body_contact and not r.body_touched:
             failure = f"{NO_ROLL} in the {self.name}"  # it flew over: a flip, not a roll
-        return TrialOutcome(
-            trial_id=spec.trial_id,
-            success=failure is None,
-            failure=failure,
-            achieved=achieved,
-            landings=landing_records(ep),
-            sim_time=ep.time,
-            steps=ep.steps,
-        )
+        return trial_outcome(spec, ep, achieved, failure)
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
         # As the flip's: how far from a full turn, then how many recovery hops landed; a

@@ -22,7 +22,7 @@ import numpy as np
 from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
 from acrocur.simulator import Simulator
-from acrocur.skills.base import Skill, landing_records
+from acrocur.skills.base import Skill, trial_outcome
 from acrocur.trial import TrialOutcome, TrialSpec
 
 HOPS = 24  # actions emitted in a hop trial
@@ -71,15 +71,7 @@ class Hop(Skill):
         else:
             achieved = {"speed": mean_speed(ep)}
             failure = f"{ep.reason} at action {len(ep.landings) + 1}"
-        return TrialOutcome(
-            trial_id=spec.trial_id,
-            success=failure is None,
-            failure=failure,
-            achieved=achieved,
-            landings=landing_records(ep),
-            sim_time=ep.time,
-            steps=ep.steps,
-        )
+        return trial_outcome(spec, ep, achieved, failure)
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
         # More landings before the fall is closer to a hop that never falls; among gaits that
