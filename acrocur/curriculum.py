@@ -21,6 +21,7 @@ from acrocur import recovery, skill_model
 from acrocur.action import Action
 from acrocur.experience_log import (
     ExperienceLog,
+    as_dicts,
     connect,
     landing_state,
     model_text,
@@ -210,10 +211,7 @@ class Curriculum:
         hop = skill_model.load(self.run_dir, "hop")
         sim = Simulator(self.morph, timestep=self.log.timestep)
         model = recovery.fit(sim, hop, recovery_landings(self.run_dir))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(json.dumps(model.to_dict()) + "\n")
-        tmp.replace(path)
+        skill_model.save(self.run_dir, model, name=path.stem)
 
     def drive(self, skill: Skill, phase: Phase) -> None:
         context = trial_context(self.run_dir, skill, skill.carried)
@@ -283,7 +281,7 @@ def trial_context(
 
 def recovery_path(run_dir: Path, skill: str) -> Path:
     """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials before it was learned."""
-    return Path(run_dir) / skill_model.MODELS / f"recovery-{skill}.json"
+    return skill_model.model_path(run_dir, f"recovery-{skill}")
 
 
 # The landing that ends a skill's own stage, per skill whose trials recover after it.
@@ -303,9 +301,7 @@ def recovery_landings(run_dir: Path) -> list[tuple[int, FigureState]]:
     )
     con = connect(run_dir)
     try:
-        cursor = con.execute(query)
-        names = [c[0] for c in cursor.description]
-        rows = [dict(zip(names, r, strict=True)) for r in cursor.fetchall()]
+        rows = as_dicts(con.execute(query))
     finally:
         con.close()
     if len(rows) > recovery.STATES:

@@ -324,8 +324,10 @@ def read_trial(run_dir: Path, trial_id: int) -> tuple[TrialSpec, TrialOutcome, d
     """One logged trial: its spec, its outcome and its row (body digest, seed, time step)."""
     con = connect(run_dir)
     try:
-        rows = _dicts(con.execute("SELECT * FROM experiences WHERE trial_id = ?", [trial_id]))
-        landing_rows = _dicts(con.execute("SELECT * FROM landings WHERE trial_id = ?", [trial_id]))
+        rows = as_dicts(con.execute("SELECT * FROM experiences WHERE trial_id = ?", [trial_id]))
+        landing_rows = as_dicts(
+            con.execute("SELECT * FROM landings WHERE trial_id = ?", [trial_id])
+        )
     finally:
         con.close()
     if not rows:
@@ -337,7 +339,8 @@ def read_trial(run_dir: Path, trial_id: int) -> tuple[TrialSpec, TrialOutcome, d
     return spec, out, row
 
 
-def _dicts(result: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
+def as_dicts(result: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
+    """A query result's rows as dicts by column name."""
     columns = [d[0] for d in result.description]
     return [dict(zip(columns, r, strict=True)) for r in result.fetchall()]
 

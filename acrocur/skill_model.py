@@ -334,8 +334,9 @@ def model_path(run_dir: Path, skill: str) -> Path:
     return Path(run_dir) / MODELS / f"{skill}.json"
 
 
-def save(run_dir: Path, model: Model) -> Path:
-    path = model_path(run_dir, model.skill)
+def save(run_dir: Path, model: Model, name: str | None = None) -> Path:
+    """Write ``model`` whole as RUN/models/NAME.json (NAME: its skill by default)."""
+    path = model_path(run_dir, name or model.skill)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     tmp.write_text(json.dumps(model.to_dict(), indent=1) + "\n")
