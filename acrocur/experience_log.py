@@ -9,6 +9,8 @@ Each file is written to a hidden temporary name in the same folder and then rena
 reader sees a file whole or not at all. The experiences file of a batch is written last: it is
 the batch's commit point, and a landings file without it is a leftover of a killed run.
 Any Parquet reader reads the folders as they are (``read_parquet('RUN/experiences/**/*.parquet')``).
+Before the run's own code reads them, :mod:`acrocur.log_files` checks that every file there is
+one of the run's batches, so a foreign or truncated file is named, never read as trials.
 """
 
 from __future__ import annotations
@@ -16,8 +18,7 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import json
-import os
-import re
+import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -26,14 +27,15 @@ import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from acrocur import log_files
 from acrocur.action import Action
+from acrocur.atomic_file import write_atomic, write_text
 from acrocur.physics import FigureState
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
 EXPERIENCES, LANDINGS = "experiences", "landings"
 CONTEXTS = "contexts"  # RUN/contexts/DIGEST.json: the frozen models trials called on
 TASK_COLUMNS = ("speed", "length", "height")  # flat columns for the task parameters
-_BATCH_FILE = re.compile(r"batch-(\d{6})\.parquet$")
 
 PIECE = pa.struct([("duration", pa.float64()), ("theta", pa.float64()), ("kp", pa.float64())])
 EXPERIENCE_SCHEMA = pa.schema(
@@ -189,10 +191,7 @@ def write_context(run_dir: Path, context: tuple[tuple[str, str], ...]) -> None:
     path = Path(run_dir) / CONTEXTS / f"{context_digest(context)}.json"
     if path.exists():
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps({name: json.loads(text) for name, text in context}, indent=1))
-    os.replace(tmp, path)
+    write_text(path, json.dumps({name: json.loads(text) for name, text in context}, indent=1))
 
 
 def read_context(run_dir: Path, digest: str | None) -> tuple[tuple[str, str], ...]:
@@ -216,31 +215,47 @@ def model_text(model: dict[str, Any]) -> str:
 
 
 def _write_atomic(path: Path, table: pa.Table) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        pq.write_table(table, tmp, compression="zstd")
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    write_atomic(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
 def batch_files(run_dir: Path, table: str = EXPERIENCES) -> list[Path]:
     """The committed batch files of a table, in batch order."""
-    files = (Path(run_dir) / table).glob("skill=*/batch-*.parquet")
-    return sorted(files, key=lambda p: int(_BATCH_FILE.search(p.name).group(1)))
+    return log_files.batch_files(run_dir, table)
+
+
+SCHEMAS = {EXPERIENCES: EXPERIENCE_SCHEMA, LANDINGS: LANDING_SCHEMA}
+
+
+def check_files(run_dir: Path) -> None:
+    """Raise :class:`~acrocur.log_files.LogFileError` if a file in the run's tables is not one
+    of its batches (foreign, truncated, another run's)."""
+    log_files.check(run_dir, SCHEMAS, _run_id(run_dir))
+
+
+def remove_leftovers(run_dir: Path) -> int:
+    """Remove what a killed run left half-done; only while holding the run's lock."""
+    return log_files.remove_leftovers(run_dir, (EXPERIENCES, LANDINGS))
+
+
+def _run_id(run_dir: Path) -> str | None:
+    path = Path(run_dir) / "run.toml"
+    try:
+        return tomllib.loads(path.read_text()).get("run_id")
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
 
 
 def connect(run_dir: Path, *, read_only_sql: bool = False) -> duckdb.DuckDBPyConnection:
     """An in-memory DuckDB with ``experiences`` and ``landings`` over the run.
 
+    The files are checked first (:func:`check_files`): a file that is not one of the run's
+    batches stops every reader with its path.
+
     For the run's own code they are views over the files. With ``read_only_sql`` (user SQL)
     they are tables copied in memory, and then the connection is locked down: no file access
     at all, no extensions, no configuration changes, so a statement can read the run's rows and
     nothing else, and write nowhere."""
+    check_files(run_dir)
     con = duckdb.connect(":memory:")
     kind = "TABLE" if read_only_sql else "VIEW"
     for table, schema in ((EXPERIENCES, EXPERIENCE_SCHEMA), (LANDINGS, LANDING_SCHEMA)):
@@ -349,15 +364,16 @@ def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOu
     """Every committed batch as the specs and outcomes it was written from, by batch number.
 
     Used to resume: the curriculum replays these through its phases instead of simulating."""
+    check_files(run_dir)
     landings: dict[int, list[LandingRecord]] = {}
     for path in batch_files(run_dir, LANDINGS):
-        for r in pq.read_table(path, schema=LANDING_SCHEMA).to_pylist():
+        for r in _read_rows(path, LANDING_SCHEMA):
             landings.setdefault(r["trial_id"], []).append(_landing_from_row(r))
     batches: dict[int, tuple[list[TrialSpec], list[TrialOutcome]]] = {}
     contexts: dict[str | None, tuple[tuple[str, str], ...]] = {None: ()}
     for path in batch_files(run_dir, EXPERIENCES):
         skill = path.parent.name.split("=", 1)[1]
-        for r in pq.read_table(path, schema=EXPERIENCE_SCHEMA).to_pylist():
+        for r in _read_rows(path, EXPERIENCE_SCHEMA):
             digest = r["context"]
             if digest not in contexts:
                 contexts[digest] = read_context(run_dir, digest)
@@ -366,3 +382,15 @@ def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOu
             specs.append(spec)
             outs.append(out)
     return batches
+
+
+def _read_rows(path: Path, schema: pa.Schema) -> list[dict[str, Any]]:
+    """A batch file's rows; a file whose footer reads but whose data does not (damaged inside)
+    is named, like the files :func:`check_files` finds."""
+    try:
+        return pq.read_table(path, schema=schema).to_pylist()
+    except (OSError, pa.ArrowException) as e:
+        raise log_files.LogFileError(
+            f"{path}: damaged Parquet file ({str(e).splitlines()[0]}); move it out of the run "
+            f"folder and resume: its batch is simulated again"
+        ) from None

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
-import os
 import platform
 import tomllib
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ import mujoco
 import tomli_w
 
 from acrocur import morphology as morphology_mod
+from acrocur.atomic_file import write_text
 from acrocur.morphology import Morphology
 
 RUN_TOML = "run.toml"
@@ -38,6 +38,15 @@ class RunConfig:
     timestep: float  # s
     trials: int  # total trial budget
     skills: tuple[str, ...]
+    # the budget as it grew, cumulative: (20000,), or (20000, 30000) after a resume raised it;
+    # empty: (trials,)
+    rounds: tuple[int, ...] = ()
+    # the curriculum's [[skill]] tables the run follows (curriculum.plan_as_dicts)
+    plan: tuple[dict[str, Any], ...] = ()
+
+    @property
+    def budget_rounds(self) -> tuple[int, ...]:
+        return self.rounds or (self.trials,)
 
     @property
     def run_id(self) -> str:
@@ -69,6 +78,7 @@ def write(run_dir: Path, config: RunConfig, *, created: str | None = None) -> No
         "seed": config.seed,
         "timestep": config.timestep,
         "trials": config.trials,
+        "rounds": list(config.budget_rounds),
         "skills": list(config.skills),
         "morphology": {
             "name": config.morphology.name,
@@ -78,11 +88,9 @@ def write(run_dir: Path, config: RunConfig, *, created: str | None = None) -> No
         },
         "versions": versions(),
     }
-    run_dir.mkdir(parents=True, exist_ok=True)
-    path = run_dir / RUN_TOML
-    tmp = path.with_name(f".{RUN_TOML}.tmp-{os.getpid()}")
-    tmp.write_text(tomli_w.dumps(doc))
-    os.replace(tmp, path)
+    if config.plan:
+        doc["curriculum"] = [dict(e) for e in config.plan]
+    write_text(run_dir / RUN_TOML, tomli_w.dumps(doc))
 
 
 def read(run_dir: Path) -> dict[str, Any]:
@@ -99,6 +107,11 @@ def read(run_dir: Path) -> dict[str, Any]:
         if key not in doc:
             raise RunError(f"{path}: field {key!r} is missing; is this a run folder?")
     return doc
+
+
+def stored_rounds(doc: dict[str, Any]) -> tuple[int, ...]:
+    """The budget's rounds a run recorded (a run from before rounds: its one budget)."""
+    return tuple(doc.get("rounds") or [doc["trials"]])
 
 
 def stored_morphology(doc: dict[str, Any]) -> Morphology:

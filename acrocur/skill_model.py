@@ -23,7 +23,6 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from acrocur.action import Action, interpolate
+from acrocur.atomic_file import write_text
 
 MODELS = "models"
 
@@ -337,10 +337,7 @@ def model_path(run_dir: Path, skill: str) -> Path:
 def save(run_dir: Path, model: Model, name: str | None = None) -> Path:
     """Write ``model`` whole as RUN/models/NAME.json (NAME: its skill by default)."""
     path = model_path(run_dir, name or model.skill)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(model.to_dict(), indent=1) + "\n")
-    os.replace(tmp, path)
+    write_text(path, json.dumps(model.to_dict(), indent=1) + "\n")
     return path
 
 
