@@ -18,7 +18,9 @@ from acrocur import model as model_mod
 from acrocur import morphology as morphology_mod
 from acrocur import report as report_mod
 from acrocur.action import ActionError
+from acrocur.atomic_file import WriteError
 from acrocur.curriculum import CurriculumError
+from acrocur.log_files import LogFileError
 from acrocur.morphology import MorphologyError
 from acrocur.progress import Progress
 from acrocur.run_folder import RunError
@@ -26,6 +28,7 @@ from acrocur.runner import RunnerError
 from acrocur.skill_model import ModelError
 from acrocur.skills import UnknownSkill
 from acrocur.skills.base import describe
+from acrocur.stop_signals import Interrupted
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 # Library errors a user can fix; each becomes "Error: <message>" and exit code 1.
@@ -37,6 +40,7 @@ USER_ERRORS = (
     UnknownSkill,
     ActionError,
     RunnerError,
+    LogFileError,
 )
 
 
@@ -46,6 +50,11 @@ class Group(click.Group):
             return super().invoke(ctx)
         except USER_ERRORS as e:
             raise click.ClickException(str(e)) from None
+        except WriteError as e:
+            raise click.ClickException(
+                f"{e}\nEvery trial written before it is whole. Free space, or make the folder "
+                f"writable, then run the same command again: acrocur learn resumes the run."
+            ) from None
 
 
 def _emit_json(doc) -> None:
@@ -91,7 +100,11 @@ def _skills_option(value: str | None) -> list[str] | None:
     "--morphology", "-m", help="Body name (C1…C5) or path to a body TOML file. [default: C1]"
 )
 @click.option(
-    "--trials", "-n", type=int, help=f"Total trial budget. [default: {learning.DEFAULT_TRIALS}]"
+    "--trials",
+    "-n",
+    type=int,
+    help=f"Total trial budget; on an existing RUN, a larger one raises it. "
+    f"[default: {learning.DEFAULT_TRIALS}]",
 )
 @click.option(
     "--skills", help="Comma-separated skills to learn, in curriculum order. [default: all]"
@@ -119,9 +132,14 @@ def _skills_option(value: str | None) -> list[str] | None:
 def learn(run, morphology, trials, skills, workers, seed, timestep, backend, address, curriculum):
     """Run the curriculum into RUN: start it, or resume it where it stopped.
 
+    Ctrl-C (or SIGTERM) stops after the batch in flight; a killed run loses only that batch.
+    Either way the same command resumes it. --trials on an existing RUN raises its budget: the
+    extra trials are a new round that goes on from every success so far.
+
     \b
     Example:
       acrocur learn runs/c1 --morphology C1 --seed 1
+      acrocur learn runs/c1 --trials 30000     # resume, with 10,000 more trials
       acrocur learn runs/c1 --morphology C1 --skills hop --trials 2000 --seed 1
       acrocur learn runs/big --trials 300000 --backend ray --address HEAD:6379
     """
@@ -136,20 +154,31 @@ def learn(run, morphology, trials, skills, workers, seed, timestep, backend, add
     )
     if address and backend != "ray":
         raise click.UsageError("--address goes with --backend ray")
-    result = learning.learn(
-        run,
-        config,
-        entries,
-        workers=workers,
-        backend=backend,
-        address=address,
-        progress=Progress(config.trials),
-    )
+    try:
+        result = learning.learn(
+            run,
+            config,
+            entries,
+            workers=workers,
+            backend=backend,
+            address=address,
+            progress=Progress(config.trials),
+        )
+    except Interrupted as e:
+        _stopped(e, f"resume with: acrocur learn {run}")
     click.echo(
         f"{result.trials} trials in {result.wall_s:.1f} s "
         f"({result.trials_per_s:.1f} trials/s) into {run}"
     )
     click.echo(report_mod.format_table(report_mod.build(run)))
+
+
+def _stopped(e: Interrupted, then: str) -> None:
+    click.echo(
+        f"stopped by {e.signal_name}: {e.trials} trials are in the log, each whole; {then}",
+        err=True,
+    )
+    sys.exit(130 if e.signal_name == "SIGINT" else 143)  # the shell's codes for them
 
 
 def _picture_options(f):
@@ -429,14 +458,17 @@ def _phase_command(phase: str):
     @click.option("--trials", "-n", type=click.IntRange(min=1), help="Trials for this phase.")
     @click.option("--workers", "-w", type=click.IntRange(min=1), help="Worker processes.")
     def command(run, skill, trials, workers):
-        result = learning.run_phase(
-            run,
-            skill,
-            phase,
-            trials=trials,
-            workers=workers,
-            progress=Progress(trials or learning.PHASE_DEFAULT_TRIALS[phase]),
-        )
+        try:
+            result = learning.run_phase(
+                run,
+                skill,
+                phase,
+                trials=trials,
+                workers=workers,
+                progress=Progress(trials or learning.PHASE_DEFAULT_TRIALS[phase]),
+            )
+        except Interrupted as e:
+            _stopped(e, "the phase ran that far")
         click.echo(result)
 
     command.help = (

@@ -8,6 +8,7 @@ tells the phase. Trial ids and batch numbers count up through the run, so a seed
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import tomllib
@@ -42,6 +43,7 @@ from acrocur.skills import SKILLS, make_skill
 from acrocur.skills.base import Skill
 from acrocur.skills.from_hop import PRE_HOPS
 from acrocur.skills.sequence import FULL_TURN_SLACK
+from acrocur.stop_signals import StopOnSignals
 from acrocur.trial import TrialOutcome, TrialSpec
 
 DEFAULT_PLAN = Path(__file__).with_name("curriculum.toml")
@@ -63,8 +65,18 @@ def load_plan(path: Path = DEFAULT_PLAN) -> list[SkillEntry]:
         doc = tomllib.loads(Path(path).read_text())
     except (OSError, tomllib.TOMLDecodeError) as e:
         raise CurriculumError(f"{path}: cannot read the curriculum: {e}") from None
+    return parse_plan(doc.get("skill", []), path)
+
+
+def plan_as_dicts(entries: Sequence[SkillEntry]) -> list[dict]:
+    """The plan as ``[[skill]]`` tables, as a curriculum file and ``run.toml`` hold it."""
+    return [{"name": e.name, "uses": list(e.uses), "share": e.share} for e in entries]
+
+
+def parse_plan(tables: Sequence[dict], path: Path | str) -> list[SkillEntry]:
+    """The ``[[skill]]`` tables of a curriculum (``path``: where they came from, for errors)."""
     entries = []
-    for i, raw in enumerate(doc.get("skill", [])):
+    for i, raw in enumerate(tables):
         name = raw.get("name")
         if name not in SKILLS:
             raise CurriculumError(
@@ -138,6 +150,7 @@ class Curriculum:
         seed: int,
         progress: ProgressFn | None = None,
         replay: bool = True,
+        stop: StopOnSignals | None = None,
     ):
         self.run_dir = Path(run_dir)
         self.morph = morph
@@ -150,51 +163,68 @@ class Curriculum:
         self.next_trial = 0
         self.next_batch = 0
         self.successes = 0
+        # every success so far, per skill, in trial order: a later round explores from them
+        self.found: dict[str, list[tuple[TrialSpec, TrialOutcome]]] = {}
+        self.stop = stop or StopOnSignals()
 
     def learn(
-        self, entries: Sequence[SkillEntry], total: int
+        self, entries: Sequence[SkillEntry], rounds: Sequence[int]
     ) -> dict[str, skill_model.Model | None]:
-        budgets = split_budget(entries, total)
+        """Learn the skills in order, once per round; ``rounds``: the run's budget, cumulative
+        (``[20000]``; ``[20000, 30000]`` after a resume raised it to 30,000). Each round splits
+        its own trials over the skills by their shares. A later round goes on from what the
+        log holds: explore starts from every success of the skill so far, and the model is
+        generalized again over all of them."""
         models: dict[str, skill_model.Model | None] = {}
-        for index, entry in enumerate(entries):
-            skill = make_skill(entry.name, self.morph)
-            lacking = [n for n in skill.needs if getattr(models.get(n), "verified", None) is None]
-            if lacking:
-                # Its trials cannot run without those models: the skill is not attempted (its
-                # trials stay unspent), and the report says why.
-                models[entry.name] = None
-                continue
-            models[entry.name] = self.learn_skill(skill, index, budgets[entry.name])
+        for r, (start, end) in enumerate(zip((0, *rounds), rounds, strict=False)):
+            budgets = split_budget(entries, end - start)
+            for index, entry in enumerate(entries):
+                skill = make_skill(entry.name, self.morph)
+                lacking = [
+                    n for n in skill.needs if getattr(models.get(n), "verified", None) is None
+                ]
+                if lacking:
+                    # Its trials cannot run without those models: the skill is not attempted
+                    # this round (its trials stay unspent), and the report says why.
+                    models.setdefault(entry.name, None)
+                    continue
+                learned = self.learn_skill(skill, index, budgets[entry.name], round_=r)
+                if learned is not None or entry.name not in models:
+                    models[entry.name] = learned
         return models
 
-    def learn_skill(self, skill: Skill, index: int, budget: int) -> skill_model.Model | None:
+    def learn_skill(
+        self, skill: Skill, index: int, budget: int, *, round_: int = 0
+    ) -> skill_model.Model | None:
+        def seed(phase: int) -> tuple[int, ...]:
+            # round 0 keeps the seeds a run had before rounds existed, so its rows stay
+            return (self.seed, index, phase) if round_ == 0 else (self.seed, index, phase, round_)
+
         if skill.fits_recovery:
             self.fit_recovery(skill)
         skill.bind(trial_context(self.run_dir, skill))
         if skill.model_kind == "chains":
-            chains = Chains(skill, seed=(self.seed, index, 0), budget=budget)
+            chains = Chains(skill, seed=seed(0), budget=budget)
             self.drive(skill, chains)
             if chains.model is not None:
                 skill_model.save(self.run_dir, chains.model)
             return chains.model
         generalize_budget = int(round(budget * skill.validation_share))
         search_budget = budget - generalize_budget
-        # Achieve may use the whole search budget: without a first success there is nothing to
-        # explore. It stops at that success, mostly within a few dozen trials.
-        achieve = Achieve(skill, seed=(self.seed, index, 0), budget=search_budget)
-        self.drive(skill, achieve)
-        explore = Explore(
-            skill,
-            seed=(self.seed, index, 1),
-            budget=search_budget - achieve.used,
-            starts=achieve.successes,
-        )
+        found = self.found.setdefault(skill.name, [])
+        achieve_used = 0
+        if round_ == 0 or not found:
+            # Achieve may use the whole search budget: without a first success there is
+            # nothing to explore. It stops at that success, mostly within a few dozen trials.
+            achieve = Achieve(skill, seed=seed(0), budget=search_budget)
+            self.drive(skill, achieve)
+            achieve_used, starts = achieve.used, list(achieve.successes)
+        else:
+            starts = list(found)
+        explore = Explore(skill, seed=seed(1), budget=search_budget - achieve_used, starts=starts)
         self.drive(skill, explore)
         generalize = generalize_phase(
-            skill,
-            self.run_dir,
-            seed=(self.seed, index, 2),
-            budget=budget - achieve.used - explore.used,
+            skill, self.run_dir, seed=seed(2), budget=budget - achieve_used - explore.used
         )
         self.drive(skill, generalize)
         if generalize.model is None:
@@ -238,7 +268,16 @@ class Curriculum:
             self.next_trial += len(specs)
             self.next_batch += 1
             self.successes += sum(o.success for o in outcomes)
+            # (without their landings: explore reads what a trial achieved, and a long run's
+            # landing states would fill the memory)
+            found = self.found.setdefault(skill.name, [])
+            found += [
+                (s, dataclasses.replace(o, landings=()))
+                for s, o in zip(specs, outcomes, strict=True)
+                if o.success
+            ]
             self.progress(skill.name, phase.name, self.next_trial, self.successes)
+            self.stop.check(self.next_trial)  # a stop asked for ends the run here, whole
 
     def _evaluate(self, skill: str, specs: list[TrialSpec]) -> list[TrialOutcome]:
         logged = self.logged.pop(self.next_batch, None)

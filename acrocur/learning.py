@@ -25,18 +25,22 @@ from acrocur.curriculum import (
     Curriculum,
     generalize_phase,
     load_plan,
+    parse_plan,
+    plan_as_dicts,
     select,
     trial_context,
 )
-from acrocur.experience_log import ExperienceLog, read_batches
+from acrocur.experience_log import ExperienceLog, check_files, read_batches, remove_leftovers
 from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
 from acrocur.phases.explore import Explore
 from acrocur.progress import Progress
 from acrocur.run_folder import RunConfig, RunError
+from acrocur.run_lock import LOCK_FILE, RunLock
 from acrocur.runner import Runner, make_runner
 from acrocur.skills import make_skill, skill_class
+from acrocur.stop_signals import StopOnSignals
 from acrocur.trial import TrialSpec
 
 DEFAULT_TRIALS = 20_000  # the paper: all skills in 20,000 trials
@@ -65,7 +69,11 @@ def plan_run(
     """Check a learn request against the body, the curriculum and an existing run folder."""
     run_dir = Path(run_dir)
     existing = run_folder.read(run_dir) if (run_dir / run_folder.RUN_TOML).exists() else None
-    if existing is None and run_dir.exists() and any(run_dir.iterdir()):
+    if (
+        existing is None
+        and run_dir.exists()
+        and any(p.name != LOCK_FILE for p in run_dir.iterdir())
+    ):
         raise RunError(
             f"{run_dir} exists and is not a run folder (no run.toml); name a new or empty folder"
         )
@@ -74,26 +82,32 @@ def plan_run(
     if timestep is not None and not (0 < timestep <= 0.01):
         raise RunError(f"--timestep must be in (0, 0.01] s, got {timestep}")
     if existing is not None:
+        plan = _stored_plan(run_dir, existing, curriculum)
         morph = (
             morphology_mod.resolve(morphology)
             if morphology
             else run_folder.stored_morphology(existing)
         )
+        rounds = run_folder.stored_rounds(existing)
+        if trials is not None and trials < rounds[-1]:
+            raise RunError(
+                f"{run_dir} has a budget of {rounds[-1]} trials; a resume can raise it "
+                f"(--trials N, N > {rounds[-1]}), not lower it to {trials}"
+            )
+        if trials is not None and trials > rounds[-1]:
+            rounds = (*rounds, trials)
         config = RunConfig(
             morphology=morph,
             seed=seed if seed is not None else existing["seed"],
             timestep=timestep if timestep is not None else existing["timestep"],
-            trials=trials if trials is not None else existing["trials"],
+            trials=rounds[-1],
             skills=tuple(skills) if skills else tuple(existing["skills"]),
+            rounds=rounds,
+            plan=tuple(plan_as_dicts(plan)),
         )
         run_folder.check_compatible(existing, config, run_dir)
-        # The budget and the skills fix how the phases split the trials, so a run continues
-        # only under the ones it was started with (raising a budget is not supported yet).
-        if config.trials != existing["trials"]:
-            raise RunError(
-                f"{run_dir} was started with a budget of {existing['trials']} trials; "
-                f"it continues only with that budget, not {config.trials}"
-            )
+        # The skills fix how each round's trials are split, so a run continues only with the
+        # ones it was started with.
         if list(config.skills) != list(existing["skills"]):
             raise RunError(
                 f"{run_dir} was started with skills {','.join(existing['skills'])}; "
@@ -108,14 +122,36 @@ def plan_run(
             timestep=timestep if timestep is not None else DEFAULT_TIMESTEP,
             trials=trials if trials is not None else DEFAULT_TRIALS,
             skills=tuple(e.name for e in select(plan, skills)),
+            plan=tuple(plan_as_dicts(plan)),
         )
-    entries = select(load_plan(curriculum or DEFAULT_PLAN), config.skills)
-    if config.trials < 3 * len(entries):
+    entries = select(plan, config.skills)
+    rounds, least = config.budget_rounds, 3 * len(entries)
+    if len(rounds) == 1 and config.trials < least:
         raise RunError(
             f"--trials {config.trials} is too few for {len(entries)} skill(s); "
-            f"give at least {3 * len(entries)}"
+            f"give at least {least}"
+        )
+    if len(rounds) > 1 and rounds[-1] - rounds[-2] < least:
+        raise RunError(
+            f"--trials {rounds[-1]} raises the budget by {rounds[-1] - rounds[-2]}, too few "
+            f"for {len(entries)} skill(s); raise it by at least {least}"
         )
     return config, entries
+
+
+def _stored_plan(run_dir: Path, existing: dict, curriculum: Path | None) -> list:
+    """The curriculum a run was started with: a resume follows it (its batches were drawn from
+    it); another one given is refused. A run from before plans were kept: the one given."""
+    stored = existing.get("curriculum")
+    if not stored:
+        return load_plan(curriculum or DEFAULT_PLAN)
+    plan = parse_plan(stored, run_dir / run_folder.RUN_TOML)
+    if curriculum is not None and load_plan(curriculum) != plan:
+        raise RunError(
+            f"{run_dir} was started with another curriculum than {curriculum} (see its "
+            f"run.toml); it continues only with its own: leave out --curriculum"
+        )
+    return plan
 
 
 def learn(
@@ -128,29 +164,39 @@ def learn(
     backend: str = "local",
     address: str | None = None,
 ) -> LearnResult:
-    """Start or resume the curriculum in ``run_dir`` (already checked by :func:`plan_run`)."""
+    """Start or resume the curriculum in ``run_dir`` (already checked by :func:`plan_run`).
+
+    One writer at a time (:class:`~acrocur.run_lock.RunLock`); a file in the tables that is
+    not one of the run's batches stops it before anything is written; what a killed run left
+    half-done is removed; Ctrl-C or SIGTERM ends it after the batch in flight
+    (:class:`~acrocur.stop_signals.Interrupted`); a write that fails raises
+    :class:`~acrocur.atomic_file.WriteError` with the trials before it whole."""
     run_dir = Path(run_dir)
-    existing = run_dir / run_folder.RUN_TOML
-    created = run_folder.read(run_dir).get("created") if existing.exists() else None
-    run_folder.write(run_dir, config, created=created)
-    progress = progress or Progress(config.trials, enabled=False)
-    with _running(
-        config.morphology,
-        config.timestep,
-        progress,
-        workers=workers,
-        backend=backend,
-        address=address,
-    ) as runner:
-        curriculum = Curriculum(
-            run_dir,
+    check_files(run_dir)  # before the lock: a refused run is left exactly as it was
+    with RunLock(run_dir), StopOnSignals() as stop:
+        remove_leftovers(run_dir)
+        existing = run_dir / run_folder.RUN_TOML
+        created = run_folder.read(run_dir).get("created") if existing.exists() else None
+        run_folder.write(run_dir, config, created=created)
+        progress = progress or Progress(config.trials, enabled=False)
+        with _running(
             config.morphology,
-            _log(run_dir, config),
-            runner,
-            seed=config.seed,
-            progress=progress,
-        )
-        models = curriculum.learn(entries, config.trials)
+            config.timestep,
+            progress,
+            workers=workers,
+            backend=backend,
+            address=address,
+        ) as runner:
+            curriculum = Curriculum(
+                run_dir,
+                config.morphology,
+                _log(run_dir, config),
+                runner,
+                seed=config.seed,
+                progress=progress,
+                stop=stop,
+            )
+            models = curriculum.learn(entries, config.budget_rounds)
     return LearnResult(run_dir, curriculum.next_trial, progress.elapsed, progress.rate, models)
 
 
@@ -312,28 +358,33 @@ def run_phase(
             f"skills, run by acrocur learn (or drawn one at a time: acrocur query {run_dir} "
             f"{skill_name} --seed N --simulate)"
         )
-    skill.bind(trial_context(run_dir, skill))
-    trials = trials or PHASE_DEFAULT_TRIALS[phase]
-    batches = read_batches(run_dir)
-    pairs = [(s, o) for specs, outs in batches.values() for s, o in zip(specs, outs, strict=True)]
-    next_batch = max(batches, default=-1) + 1
-    seed = (doc["seed"], next_batch, 1000 + ("achieve", "explore", "generalize").index(phase))
-    p = _phase_by_hand(run_dir, skill, phase, pairs, seed=seed, trials=trials)
-    config = RunConfig(morph, doc["seed"], doc["timestep"], doc["trials"], tuple(doc["skills"]))
-    progress = progress or Progress(trials, enabled=False)
-    with _running(morph, doc["timestep"], progress, workers=workers) as runner:
-        curriculum = Curriculum(
-            run_dir,
-            morph,
-            _log(run_dir, config),
-            runner,
-            seed=doc["seed"],
-            progress=progress,
-            replay=False,
-        )
-        curriculum.next_batch = next_batch
-        curriculum.next_trial = max((s.trial_id for s, _ in pairs), default=-1) + 1
-        curriculum.drive(skill, p)
+    with RunLock(run_dir), StopOnSignals() as stop:
+        remove_leftovers(run_dir)
+        skill.bind(trial_context(run_dir, skill))
+        trials = trials or PHASE_DEFAULT_TRIALS[phase]
+        batches = read_batches(run_dir)
+        pairs = [
+            (s, o) for specs, outs in batches.values() for s, o in zip(specs, outs, strict=True)
+        ]
+        next_batch = max(batches, default=-1) + 1
+        seed = (doc["seed"], next_batch, 1000 + ("achieve", "explore", "generalize").index(phase))
+        p = _phase_by_hand(run_dir, skill, phase, pairs, seed=seed, trials=trials)
+        config = RunConfig(morph, doc["seed"], doc["timestep"], doc["trials"], tuple(doc["skills"]))
+        progress = progress or Progress(trials, enabled=False)
+        with _running(morph, doc["timestep"], progress, workers=workers) as runner:
+            curriculum = Curriculum(
+                run_dir,
+                morph,
+                _log(run_dir, config),
+                runner,
+                seed=doc["seed"],
+                progress=progress,
+                replay=False,
+                stop=stop,
+            )
+            curriculum.next_batch = next_batch
+            curriculum.next_trial = max((s.trial_id for s, _ in pairs), default=-1) + 1
+            curriculum.drive(skill, p)
     summary = f"{skill_name} {phase}: {p.used} trials"
     if phase == "achieve":
         summary += f", {'a success' if p.successes else 'no success yet'}"

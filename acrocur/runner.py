@@ -7,8 +7,11 @@ plain data and a trial deterministic, where a runner evaluates a spec never chan
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import os
+import signal
+import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -69,7 +72,27 @@ _worker: TrialEvaluator | None = None
 
 def _init_worker(morph: Morphology, timestep: float) -> None:
     global _worker
+    _stay_with_parent()
     _worker = TrialEvaluator(morph, timestep)
+
+
+PR_SET_PDEATHSIG = 1  # prctl option, <linux/prctl.h>
+
+
+def _stay_with_parent() -> None:
+    """A worker leaves stopping to the main process, and dies with it.
+
+    Ctrl-C and SIGTERM reach the whole process group; the main process finishes the batch in
+    flight and then closes the pool, so a worker ignores both. If the main process is killed
+    outright (SIGKILL), its workers would wait on their task queue forever: on Linux the
+    kernel kills them with it (``PR_SET_PDEATHSIG``)."""
+    parent = os.getppid()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        if os.getppid() != parent:  # the parent died before the call
+            os._exit(1)
 
 
 def _evaluate_chunk(specs: Sequence[TrialSpec]) -> list[TrialOutcome]:

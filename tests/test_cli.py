@@ -192,7 +192,7 @@ def test_learn_on_a_run_of_another_body_is_refused_and_changes_nothing(
     assert sorted((p.relative_to(run), p.stat().st_mtime_ns) for p in run.rglob("*")) == before
 
 
-def test_learn_again_on_a_finished_run_replays_it_and_another_budget_is_refused(
+def test_learn_again_on_a_finished_run_replays_it_and_a_lower_budget_is_refused(
     runner, learned_run, tmp_path
 ):
     run = tmp_path / "again"
@@ -201,7 +201,7 @@ def test_learn_again_on_a_finished_run_replays_it_and_another_budget_is_refused(
     assert result.exit_code == 0, result.output
     assert "240 trials" in result.stdout
     before = sorted((p.relative_to(run), p.stat().st_mtime_ns) for p in run.rglob("*.parquet"))
-    _fails(runner, ["learn", str(run), "--trials", "500"], "budget of 240 trials")
+    _fails(runner, ["learn", str(run), "--trials", "100"], "not lower it to 100")
     _fails(runner, ["learn", str(run), "--seed", "9"], "was started with seed 3")
     assert (
         sorted((p.relative_to(run), p.stat().st_mtime_ns) for p in run.rglob("*.parquet")) == before
