@@ -31,6 +31,7 @@ from acrocur import log_files
 from acrocur.action import Action
 from acrocur.atomic_file import write_atomic, write_text
 from acrocur.physics import FigureState
+from acrocur.run_folder import RUN_TOML
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
 EXPERIENCES, LANDINGS = "experiences", "landings"
@@ -238,7 +239,7 @@ def remove_leftovers(run_dir: Path) -> int:
 
 
 def _run_id(run_dir: Path) -> str | None:
-    path = Path(run_dir) / "run.toml"
+    path = Path(run_dir) / RUN_TOML
     try:
         return tomllib.loads(path.read_text()).get("run_id")
     except (OSError, tomllib.TOMLDecodeError):
