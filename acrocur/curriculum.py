@@ -159,7 +159,7 @@ class Curriculum:
         self.seed = seed
         self.progress = progress or (lambda *a: None)
         # Batches already in the log, replayed through the phases instead of simulated.
-        self.logged = read_batches(self.run_dir) if replay else {}
+        self.logged = read_batches(self.run_dir, with_landings=False) if replay else {}
         self.next_trial = 0
         self.next_batch = 0
         self.successes = 0
@@ -272,7 +272,7 @@ class Curriculum:
             # landing states would fill the memory)
             found = self.found.setdefault(skill.name, [])
             found += [
-                (s, dataclasses.replace(o, landings=()))
+                (s, dataclasses.replace(o, landings=(), landing_count=o.n_landings))
                 for s, o in zip(specs, outcomes, strict=True)
                 if o.success
             ]

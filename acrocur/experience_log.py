@@ -15,6 +15,7 @@ one of the run's batches, so a foreign or truncated file is named, never read as
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import hashlib
 import json
@@ -361,13 +362,18 @@ def as_dicts(result: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
     return [dict(zip(columns, r, strict=True)) for r in result.fetchall()]
 
 
-def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOutcome]]]:
+def read_batches(
+    run_dir: Path, *, with_landings: bool = True
+) -> dict[int, tuple[list[TrialSpec], list[TrialOutcome]]]:
     """Every committed batch as the specs and outcomes it was written from, by batch number.
 
-    Used to resume: the curriculum replays these through its phases instead of simulating."""
+    Used to resume: the curriculum replays these through its phases instead of simulating.
+    Without ``with_landings`` the outcomes carry only how many landings they had
+    (``landing_count``), all a phase reads of them: a resume of a 20,000-trial run then holds
+    its experiences, not its half a million landing states."""
     check_files(run_dir)
     landings: dict[int, list[LandingRecord]] = {}
-    for path in batch_files(run_dir, LANDINGS):
+    for path in batch_files(run_dir, LANDINGS) if with_landings else ():
         for r in _read_rows(path, LANDING_SCHEMA):
             landings.setdefault(r["trial_id"], []).append(_landing_from_row(r))
     batches: dict[int, tuple[list[TrialSpec], list[TrialOutcome]]] = {}
@@ -379,6 +385,8 @@ def read_batches(run_dir: Path) -> dict[int, tuple[list[TrialSpec], list[TrialOu
             if digest not in contexts:
                 contexts[digest] = read_context(run_dir, digest)
             spec, out = _trial_from_row(r, skill, landings.get(r["trial_id"], []), contexts[digest])
+            if not with_landings:
+                out = dataclasses.replace(out, landing_count=r["landings"])
             specs, outs = batches.setdefault(r["batch"], ([], []))
             specs.append(spec)
             outs.append(out)

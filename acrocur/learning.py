@@ -362,7 +362,7 @@ def run_phase(
         remove_leftovers(run_dir)
         skill.bind(trial_context(run_dir, skill))
         trials = trials or PHASE_DEFAULT_TRIALS[phase]
-        batches = read_batches(run_dir)
+        batches = read_batches(run_dir, with_landings=False)
         pairs = [
             (s, o) for specs, outs in batches.values() for s, o in zip(specs, outs, strict=True)
         ]

@@ -70,23 +70,22 @@ TASKS_PER_WORKER = 16  # tasks a batch is cut into, per worker
 _worker: TrialEvaluator | None = None
 
 
-def _init_worker(morph: Morphology, timestep: float) -> None:
+def _init_worker(morph: Morphology, timestep: float, parent: int) -> None:
     global _worker
-    _stay_with_parent()
+    _stay_with_parent(parent)
     _worker = TrialEvaluator(morph, timestep)
 
 
 PR_SET_PDEATHSIG = 1  # prctl option, <linux/prctl.h>
 
 
-def _stay_with_parent() -> None:
+def _stay_with_parent(parent: int) -> None:
     """A worker leaves stopping to the main process, and dies with it.
 
     Ctrl-C and SIGTERM reach the whole process group; the main process finishes the batch in
     flight and then closes the pool, so a worker ignores both. If the main process is killed
     outright (SIGKILL), its workers would wait on their task queue forever: on Linux the
-    kernel kills them with it (``PR_SET_PDEATHSIG``)."""
-    parent = os.getppid()
+    kernel kills them with it (``PR_SET_PDEATHSIG``). ``parent``: the main process's pid."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
@@ -106,7 +105,7 @@ class ProcessRunner:
     def __init__(self, morph: Morphology, timestep: float, workers: int):
         self.workers = workers
         self._pool = ProcessPoolExecutor(
-            max_workers=workers, initializer=_init_worker, initargs=(morph, timestep)
+            max_workers=workers, initializer=_init_worker, initargs=(morph, timestep, os.getpid())
         )
 
     def run(self, specs: Sequence[TrialSpec]) -> list[TrialOutcome]:

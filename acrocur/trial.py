@@ -57,3 +57,11 @@ class TrialOutcome:
     sim_time: float  # s simulated
     steps: int  # physics steps
     wall_s: float = 0.0  # s of wall-clock the trial took (volatile)
+    # How many landings, where ``landings`` was left out: a resume replays outcomes without
+    # their landing states (the phases need only the count, and a long run's states would
+    # fill the memory). None: ``len(landings)``.
+    landing_count: int | None = None
+
+    @property
+    def n_landings(self) -> int:
+        return len(self.landings) if self.landing_count is None else self.landing_count

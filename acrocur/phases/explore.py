@@ -245,8 +245,8 @@ class Explore(Phase):
     def _summary(self, out: TrialOutcome, d: int) -> tuple[bool, float, float, int]:
         descriptor = self.skill.descriptor(out) if out.success else None
         if descriptor is None:
-            return (False, 0.0, 0.0, len(out.landings))
-        return (True, descriptor[d], self.skill.quality(out), len(out.landings))
+            return (False, 0.0, 0.0, out.n_landings)
+        return (True, descriptor[d], self.skill.quality(out), out.n_landings)
 
     def _offer(self, spec: TrialSpec, out: TrialOutcome) -> None:
         descriptor = self.skill.descriptor(out)

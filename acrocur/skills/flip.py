@@ -90,11 +90,11 @@ class Flip(Skill):
         # How far from a full turn, then how many recovery hops landed: a flip that lands but
         # falls on hopping on is closer to a success than one that never turns.
         error = min(math.pi, abs(abs(outcome.achieved.get("turn", 0.0)) - 2 * math.pi))
-        if not outcome.landings:
+        if not outcome.n_landings:
             return 20.0 + error
         if "recovery_speed" not in outcome.achieved:
             return 10.0 + error
-        score = error - (len(outcome.landings) - 1)
+        score = error - (outcome.n_landings - 1)
         in_grid = outcome.success and self.descriptor(outcome) is not None
         return score - (10.0 if in_grid else 0.0)
 

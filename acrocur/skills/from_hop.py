@@ -89,7 +89,7 @@ class FromHop(Skill):
         # As the flip's: how far from a full turn, then how many recovery hops landed; a
         # motion that goes backwards is no start for one that goes forwards.
         a = outcome.achieved
-        landed = len(outcome.landings)
+        landed = outcome.n_landings
         error = min(math.pi, abs(abs(a.get("turn", 0.0)) - 2 * math.pi))
         if landed <= PRE_HOPS:
             return 20.0 + error + (PRE_HOPS - landed)

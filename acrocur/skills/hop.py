@@ -77,7 +77,7 @@ class Hop(Skill):
         # More landings before the fall is closer to a hop that never falls; among gaits that
         # stand, the steadier is closer to a success. Hopping backwards is no hop to start
         # from: each m/s backwards costs as much as BACKWARD_COST landings.
-        score = -float(len(outcome.landings))
+        score = -float(outcome.n_landings)
         if "drift" in outcome.achieved:
             score += min(outcome.achieved["drift"], 1.0)
         score += BACKWARD_COST * max(0.0, -outcome.achieved.get("speed", 0.0))
