@@ -30,7 +30,13 @@ from acrocur.curriculum import (
     select,
     trial_context,
 )
-from acrocur.experience_log import ExperienceLog, check_files, read_batches, remove_leftovers
+from acrocur.experience_log import (
+    ExperienceLog,
+    check_files,
+    count_trials,
+    read_batches,
+    remove_leftovers,
+)
 from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
@@ -175,9 +181,11 @@ def learn(
     check_files(run_dir)  # before the lock: a refused run is left exactly as it was
     with RunLock(run_dir), StopOnSignals() as stop:
         remove_leftovers(run_dir)
-        existing = run_dir / run_folder.RUN_TOML
-        created = run_folder.read(run_dir).get("created") if existing.exists() else None
-        run_folder.write(run_dir, config, created=created)
+        before = run_folder.read(run_dir) if (run_dir / run_folder.RUN_TOML).exists() else {}
+        run_folder.write(
+            run_dir, config, created=before.get("created"), sessions=before.get("sessions")
+        )
+        run_folder.add_session(run_dir, first_trial=count_trials(run_dir))
         progress = progress or Progress(config.trials, enabled=False)
         with _running(
             config.morphology,
@@ -360,6 +368,7 @@ def run_phase(
         )
     with RunLock(run_dir), StopOnSignals() as stop:
         remove_leftovers(run_dir)
+        run_folder.add_session(run_dir, first_trial=count_trials(run_dir))
         skill.bind(trial_context(run_dir, skill))
         trials = trials or PHASE_DEFAULT_TRIALS[phase]
         batches = read_batches(run_dir, with_landings=False)

@@ -3,6 +3,7 @@ reliability. Read from the log (SQL) and the model files; nothing here simulates
 
 from __future__ import annotations
 
+import datetime as dt
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ def build(run_dir: Path) -> dict[str, Any]:
             "SELECT skill, phase, count(*), sum(success::int) FROM experiences "
             "GROUP BY ALL ORDER BY min(trial_id)"
         ).fetchall()
+        wall = _session_wall(con, doc.get("sessions", []))
     finally:
         con.close()
     skills: dict[str, Any] = {}
@@ -57,7 +59,8 @@ def build(run_dir: Path) -> dict[str, Any]:
         entry["validation_trials"] = model.validation.get("trials", 0)
         entry["anchors"] = len(getattr(model, "anchors", None) or getattr(model, "points", []))
         entry["status"] = "learned" if model.verified else "no reliable range"
-    span = (last - first).total_seconds() if first is not None else 0.0
+    if wall is None:  # a run from before sessions were kept: if it ran in one go
+        wall = (last - first).total_seconds() if first is not None else 0.0
     return {
         "run": str(run_dir),
         "morphology": doc["morphology"]["name"],
@@ -67,10 +70,28 @@ def build(run_dir: Path) -> dict[str, Any]:
         "trials": int(total),
         "sim_time": float(sim_time),
         "skills": skills,
-        # from the first batch written to the last: the run's wall time, if it ran in one go
-        "wall_s": span,
-        "trials_per_s": total / span if span > 0 else None,
+        # the time the processes that wrote the run took, summed over its sessions
+        "wall_s": wall,
+        "trials_per_s": total / wall if wall > 0 else None,
     }
+
+
+def _session_wall(con, sessions: list[dict[str, Any]]) -> float | None:
+    """s: for each session (``run.toml``), from its start to the last batch written before the
+    next session started."""
+    if not sessions:
+        return None
+    starts = [dt.datetime.fromisoformat(s["started"]) for s in sessions]
+    wall = 0.0
+    for start, end in zip(starts, [*starts[1:], None], strict=True):
+        (last,) = con.execute(
+            "SELECT max(created_at) FROM experiences WHERE created_at >= ? "
+            "AND (? IS NULL OR created_at < ?)",
+            [start, end, end],
+        ).fetchone()
+        if last is not None:
+            wall += (last - start).total_seconds()
+    return wall
 
 
 def _paper(name: str) -> dict[str, list[float]]:

@@ -70,8 +70,14 @@ def versions() -> dict[str, str]:
     }
 
 
-def write(run_dir: Path, config: RunConfig, *, created: str | None = None) -> None:
-    """Write ``run.toml``; a resumed run keeps the time it was ``created``."""
+def write(
+    run_dir: Path,
+    config: RunConfig,
+    *,
+    created: str | None = None,
+    sessions: list[dict[str, Any]] | None = None,
+) -> None:
+    """Write ``run.toml``; a resumed run keeps the time it was ``created`` and its sessions."""
     doc: dict[str, Any] = {
         "run_id": config.run_id,
         "created": created or dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
@@ -90,7 +96,19 @@ def write(run_dir: Path, config: RunConfig, *, created: str | None = None) -> No
     }
     if config.plan:
         doc["curriculum"] = [dict(e) for e in config.plan]
+    if sessions:
+        doc["sessions"] = sessions
     write_text(run_dir / RUN_TOML, tomli_w.dumps(doc))
+
+
+def add_session(run_dir: Path, first_trial: int) -> None:
+    """Note in ``run.toml`` that a process starts writing the run now, its first new trial
+    ``first_trial``: the report's wall time is the sum of the sessions' own, not the span from
+    the first batch to the last across the nights between."""
+    doc = read(run_dir)
+    now = dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds")
+    doc["sessions"] = [*doc.get("sessions", []), {"started": now, "first_trial": first_trial}]
+    write_text(Path(run_dir) / RUN_TOML, tomli_w.dumps(doc))
 
 
 def read(run_dir: Path) -> dict[str, Any]:

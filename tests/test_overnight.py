@@ -253,6 +253,7 @@ def test_a_mismatched_time_step_is_refused_with_the_difference(runner, learned_r
 def test_a_raised_budget_goes_on_from_the_log(runner, learned_run, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(learned_run, run)
+    time.sleep(2.0)  # the night between: not part of the run's wall time
     result = runner.invoke(cli, ["learn", str(run), "--trials", "400"])
     assert result.exit_code == 0, result.output
     grown = rows(run)
@@ -262,8 +263,13 @@ def test_a_raised_budget_goes_on_from_the_log(runner, learned_run, tmp_path):
     result = runner.invoke(cli, ["report", str(run), "--json"])
     import json
 
-    hop = json.loads(result.output)["skills"]["hop"]
+    report = json.loads(result.output)
+    hop = report["skills"]["hop"]
     assert sum(hop["trials"].values()) == 400
+    ((first, last),) = duckdb.sql(
+        f"SELECT min(created_at), max(created_at) FROM '{run}/experiences/*/*.parquet'"
+    ).fetchall()
+    assert 0 < report["wall_s"] < (last - first).total_seconds() - 2.0
     assert hop["trials"]["achieve"] == 1  # the second round explores from the successes
     # the same raise made by another command on the same log gives the same rows
     again = tmp_path / "again"
