@@ -63,12 +63,12 @@ def resumes_to_reference(runner, run: Path, reference: Path) -> None:
 
 
 def first_batches(reference: Path, folder: Path, n: int) -> Path:
-    """A copy of ``reference`` cut back to its first ``n`` batches: a run stopped early."""
+    """A copy of ``reference`` cut back to its first ``n`` batches: a run stopped early (its
+    hop model kept, as a run of a later round would have one, so ``query`` has one to ask)."""
     shutil.copytree(reference, folder)
     for table in ("experiences", "landings"):
         for path in sorted((folder / table).glob("skill=*/batch-*.parquet"))[n:]:
             path.unlink()
-    shutil.rmtree(folder / "models")
     return folder
 
 
@@ -212,9 +212,15 @@ def test_a_second_learn_is_refused_while_readers_keep_working(runner, learned_ru
             assert time.monotonic() < deadline and writer.poll() is None
             time.sleep(0.05)
         fails(runner, ["learn", str(run), *LEARN], "is being written by acrocur learn (pid")
-        for args in (["sql", str(run), "SELECT count(*) FROM experiences"], ["report", str(run)]):
+        readers = (
+            ["sql", str(run), "SELECT count(*) FROM experiences"],
+            ["report", str(run)],
+            ["query", str(run), "hop", "--speed", "0.8", "--simulate", "--json"],
+            ["replay", str(run), "0", "--json"],
+        )
+        for args in readers:
             result = runner.invoke(cli, args)
-            assert result.exit_code == 0, result.output
+            assert result.exit_code == 0, (args, result.output)
     finally:
         assert writer.wait(timeout=120) == 0
     assert rows(run) == rows(learned_run)
