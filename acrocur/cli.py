@@ -6,6 +6,7 @@ Exit codes: 0 done, 1 an error (one line naming the bad thing), 2 a usage error.
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import sys
@@ -52,9 +53,17 @@ class Group(click.Group):
             raise click.ClickException(str(e)) from None
         except WriteError as e:
             raise click.ClickException(
-                f"{e}\nEvery trial written before it is whole. Free space, or make the folder "
-                f"writable, then run the same command again: acrocur learn resumes the run."
+                f"{e}\nEvery trial written before it is whole. {_fix_for(e.errno)}, then run "
+                f"the same command again: acrocur learn resumes the run."
             ) from None
+
+
+def _fix_for(code: int | None) -> str:
+    if code in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        return "Free space (or move RUN to a disk with room)"
+    if code in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return "Make the folder writable"
+    return "Name a folder that can be written"
 
 
 def _emit_json(doc) -> None:
