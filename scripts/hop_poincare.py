@@ -36,8 +36,11 @@ from acrocur.experience_log import as_dicts, connect, landing_state
 from acrocur.model import SITE_HEEL, SITE_TOE
 from acrocur.simulator import Simulator
 
-STATE_STEP = np.array([0.005, 0.005, 0.01, 0.01, 0.03, 0.03])  # rad, rad, m/s, m/s, rad/s, rad/s
-PARAM_STEP = np.array([0.001, 0.005, 0.01, 0.001, 0.005, 0.01, 0.005, 0.01])  # s, rad, log N·m/rad
+# Finite-difference steps. Not smaller: a landing falls on a whole physics step, so the map
+# jumps by about 0.01 m/s and 0.01-0.1 rad/s when the landing moves by one, and steps half these
+# sizes made the eigenvalues swing by 0.1-0.5.
+STATE_STEP = np.array([0.01, 0.01, 0.02, 0.02, 0.06, 0.06])  # rad, rad, m/s, m/s, rad/s, rad/s
+PARAM_STEP = np.array([0.002, 0.01, 0.02, 0.002, 0.01, 0.02, 0.01, 0.02])  # s, rad, log N·m/rad
 STATE_SCALE = np.array([0.05, 0.05, 0.1, 0.1, 0.5, 0.5])  # LQR: the deviations weighed alike
 PARAM_SCALE = np.array([0.01, 0.1, 0.3, 0.01, 0.1, 0.3, 0.1, 0.3])
 SETTLE_HOPS = 30
@@ -64,7 +67,10 @@ def action(p: np.ndarray) -> Action:
 
 
 def landing_vector(state) -> np.ndarray:
-    return np.array([*state.qpos[2:4], *state.qvel[:4]])
+    """(pitch folded to ±π, hip angle, forward and vertical speed, pitch and hip rates): a
+    flip lands with its pitch a full turn on, the same pose as far as the feedback goes."""
+    pitch = (state.qpos[2] + math.pi) % (2 * math.pi) - math.pi
+    return np.array([pitch, state.qpos[3], *state.qvel[:4]])
 
 
 class Gaits:
