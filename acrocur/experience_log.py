@@ -228,11 +228,6 @@ def batch_files(run_dir: Path, table: str = EXPERIENCES) -> list[Path]:
 SCHEMAS = {EXPERIENCES: EXPERIENCE_SCHEMA, LANDINGS: LANDING_SCHEMA}
 
 
-def count_trials(run_dir: Path) -> int:
-    """Trials in the log, from the batch files' footers (no rows read)."""
-    return sum(pq.read_metadata(p).num_rows for p in batch_files(run_dir, EXPERIENCES))
-
-
 def check_files(run_dir: Path) -> None:
     """Raise :class:`~acrocur.log_files.LogFileError` if a file in the run's tables is not one
     of its batches (foreign, truncated, another run's)."""

@@ -33,7 +33,6 @@ from acrocur.curriculum import (
 from acrocur.experience_log import (
     ExperienceLog,
     check_files,
-    count_trials,
     read_batches,
     remove_leftovers,
 )
@@ -182,10 +181,8 @@ def learn(
     with RunLock(run_dir), StopOnSignals() as stop:
         remove_leftovers(run_dir)
         before = run_folder.read(run_dir) if (run_dir / run_folder.RUN_TOML).exists() else {}
-        run_folder.write(
-            run_dir, config, created=before.get("created"), sessions=before.get("sessions")
-        )
-        run_folder.add_session(run_dir, first_trial=count_trials(run_dir))
+        sessions = [*before.get("sessions", []), run_folder.new_session()]
+        run_folder.write(run_dir, config, created=before.get("created"), sessions=sessions)
         progress = progress or Progress(config.trials, enabled=False)
         with _running(
             config.morphology,
@@ -368,7 +365,7 @@ def run_phase(
         )
     with RunLock(run_dir), StopOnSignals() as stop:
         remove_leftovers(run_dir)
-        run_folder.add_session(run_dir, first_trial=count_trials(run_dir))
+        run_folder.add_session(run_dir)
         skill.bind(trial_context(run_dir, skill))
         trials = trials or PHASE_DEFAULT_TRIALS[phase]
         batches = read_batches(run_dir, with_landings=False)

@@ -101,13 +101,17 @@ def write(
     write_text(run_dir / RUN_TOML, tomli_w.dumps(doc))
 
 
-def add_session(run_dir: Path, first_trial: int) -> None:
-    """Note in ``run.toml`` that a process starts writing the run now, its first new trial
-    ``first_trial``: the report's wall time is the sum of the sessions' own, not the span from
-    the first batch to the last across the nights between."""
+def new_session() -> dict[str, str]:
+    """A process starting to write the run, now. The report's wall time is the sum of the
+    sessions' own (each from its start to the last batch before the next began), not the span
+    from the first batch to the last across the nights between."""
+    return {"started": dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds")}
+
+
+def add_session(run_dir: Path) -> None:
+    """Note a :func:`new_session` in the run's ``run.toml``."""
     doc = read(run_dir)
-    now = dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds")
-    doc["sessions"] = [*doc.get("sessions", []), {"started": now, "first_trial": first_trial}]
+    doc["sessions"] = [*doc.get("sessions", []), new_session()]
     write_text(Path(run_dir) / RUN_TOML, tomli_w.dumps(doc))
 
 
