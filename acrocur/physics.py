@@ -43,6 +43,12 @@ class FigureState:
     pitch: float  # rad, the leg's angle from vertical, positive tipped forward
     hip: float  # rad
 
+    @property
+    def folded_pitch(self) -> float:
+        """rad: ``pitch`` folded to ±π. A flip lands a full turn on from where it took off, in
+        the same pose as far as hopping on is concerned."""
+        return (self.pitch + math.pi) % (2 * math.pi) - math.pi
+
 
 class Physics:
     """Named read-outs and controls of one acrobot model and its data."""

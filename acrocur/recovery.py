@@ -17,7 +17,6 @@ Two forms:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -42,8 +41,7 @@ def recovery_speed(hop: ChainModel, landing: FigureState) -> float:
 def features(state: FigureState) -> list[float]:
     """What R looks at: forward and vertical COM speed (m/s), pitch folded to ±π and the hip
     angle (rad)."""
-    pitch = (state.pitch + math.pi) % (2 * math.pi) - math.pi
-    return [state.com_vx, state.com_vz, pitch, state.hip]
+    return [state.com_vx, state.com_vz, state.folded_pitch, state.hip]
 
 
 @dataclass

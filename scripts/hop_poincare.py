@@ -67,10 +67,8 @@ def action(p: np.ndarray) -> Action:
 
 
 def landing_vector(state) -> np.ndarray:
-    """(pitch folded to ±π, hip angle, forward and vertical speed, pitch and hip rates): a
-    flip lands with its pitch a full turn on, the same pose as far as the feedback goes."""
-    pitch = (state.qpos[2] + math.pi) % (2 * math.pi) - math.pi
-    return np.array([pitch, state.qpos[3], *state.qvel[:4]])
+    """(pitch folded to ±π, hip angle, forward and vertical speed, pitch and hip rates)."""
+    return np.array([state.folded_pitch, state.qpos[3], *state.qvel[:4]])
 
 
 class Gaits:
