@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -18,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from acrocur import recovery, skill_model
+from acrocur import gaits, recovery, skill_model
 from acrocur.action import Action
+from acrocur.atomic_file import write_text
 from acrocur.experience_log import (
     ExperienceLog,
     as_dicts,
@@ -42,11 +42,12 @@ from acrocur.simulator import Simulator
 from acrocur.skills import SKILLS, make_skill
 from acrocur.skills.base import Skill
 from acrocur.skills.from_hop import PRE_HOPS
-from acrocur.skills.sequence import FULL_TURN_SLACK
 from acrocur.stop_signals import StopOnSignals
 from acrocur.trial import TrialOutcome, TrialSpec
 
 DEFAULT_PLAN = Path(__file__).with_name("curriculum.toml")
+GAITS = "gaits"  # RUN/models/gaits.json: the hop model's gait library (gaits.py)
+RECOVERY_FIT_SEED = 9  # the seed's last part for a recovery fit (phases use 0, 1, 2)
 
 
 class CurriculumError(ValueError):
@@ -166,6 +167,7 @@ class Curriculum:
         # every success so far, per skill, in trial order: a later round explores from them
         self.found: dict[str, list[tuple[TrialSpec, TrialOutcome]]] = {}
         self.stop = stop or StopOnSignals()
+        self.plan: list[str] = []  # the skills of the plan being learned, in order
 
     def learn(
         self, entries: Sequence[SkillEntry], rounds: Sequence[int]
@@ -176,6 +178,7 @@ class Curriculum:
         log holds: explore starts from every success of the skill so far, and the model is
         generalized again over all of them."""
         models: dict[str, skill_model.Model | None] = {}
+        self.plan = [entry.name for entry in entries]
         for r, (start, end) in enumerate(zip((0, *rounds), rounds, strict=False)):
             budgets = split_budget(entries, end - start)
             for index, entry in enumerate(entries):
@@ -201,7 +204,7 @@ class Curriculum:
             return (self.seed, index, phase) if round_ == 0 else (self.seed, index, phase, round_)
 
         if skill.fits_recovery:
-            self.fit_recovery(skill)
+            self.fit_recovery(skill, index)
         skill.bind(trial_context(self.run_dir, skill))
         if skill.model_kind == "chains":
             chains = Chains(skill, seed=seed(0), budget=budget)
@@ -232,16 +235,47 @@ class Curriculum:
         skill_model.save(self.run_dir, generalize.model)
         return generalize.model
 
-    def fit_recovery(self, skill: Skill) -> None:
-        """Fit R from the log's landing states for ``skill``'s trials (once: a resumed run finds
-        it in models/), from the hop model the skill's trials use."""
+    def fit_recovery(self, skill: Skill, index: int) -> None:
+        """Fit the recovery from the log's landing states for ``skill``'s trials (once: a
+        resumed run finds it in models/), on the gait library of the run's hop model (built
+        once, models/gaits.json). Simulation outside the trials, on the runner's workers."""
         path = recovery_path(self.run_dir, skill.name)
         if path.is_file():
             return
+        library = self.gait_library()
         hop = skill_model.load(self.run_dir, "hop")
-        sim = Simulator(self.morph, timestep=self.log.timestep)
-        model = recovery.fit(sim, hop, recovery_landings(self.run_dir))
+        lo, hi = hop.verified
+        # the search starts from the last recovery fitted before this one, if any
+        earlier = [recovery_path(self.run_dir, n) for n in self.plan[:index]]
+        earlier = [p for p in earlier if p.is_file()]
+        start = (
+            recovery.RecoveryModel.from_dict(json.loads(earlier[-1].read_text())).transitions
+            if earlier
+            else None
+        )
+        model = recovery.fit(
+            self.runner,
+            library,
+            make_skill("hop", self.morph).space,
+            (lo + hi) / 2,
+            recovery_landings(self.run_dir),
+            seed=(self.seed, index, RECOVERY_FIT_SEED),
+            start=start,
+            progress=lambda g, n, s: self.progress(
+                skill.name, f"recovery {g}/{n}", self.next_trial, self.successes
+            ),
+        )
         skill_model.save(self.run_dir, model, name=path.stem)
+
+    def gait_library(self) -> gaits.GaitLibrary:
+        """The hop model's gaits with their feedback gains, built on first use."""
+        path = skill_model.model_path(self.run_dir, GAITS)
+        if path.is_file():
+            return gaits.GaitLibrary.from_dict(json.loads(path.read_text()))
+        hop = skill_model.load(self.run_dir, "hop")
+        library = gaits.build(Simulator(self.morph, timestep=self.log.timestep), hop)
+        write_text(path, json.dumps(library.to_dict(), indent=1) + "\n")
+        return library
 
     def drive(self, skill: Skill, phase: Phase) -> None:
         context = trial_context(self.run_dir, skill, skill.carried)
@@ -328,15 +362,20 @@ SKILL_LANDING = {"flip": 1, "hop-flip": PRE_HOPS + 1, "hop-roll": PRE_HOPS + 1}
 
 
 def recovery_landings(run_dir: Path) -> list[tuple[int, FigureState]]:
-    """Landing states R is fitted from: where a flip, hop-flip or hop-roll of the search phases
-    landed after a full turn, ``recovery.STATES`` of them evenly over the log (by trial id)."""
+    """Landing states the recovery is fitted from: where a successful flip, hop-flip or hop-roll
+    of the search phases landed, ``recovery.STATES`` of them evenly over the log (by trial id):
+    the landings the recovery before held for five hops, which this one is to hold for longer.
+    Measured on C1 (seed 1, the whole curriculum): fitted on every landing after a full turn
+    instead, failed recoveries too, the run found 2,796 hop-flip and 1,436 hop-roll successes
+    against 2,075 and 2,535, and verified boxes that cover less of the paper's (hop-flip
+    2.20-3.13 m long, hop-roll -0.10-0.52 m, against 1.63-2.27 and 0.83-1.50)."""
     which = " OR ".join(
         f"(e.skill = '{name}' AND l.landing = {k})" for name, k in SKILL_LANDING.items()
     )
     query = (
         "SELECT e.trial_id, l.* FROM experiences e JOIN landings l USING (trial_id) "
-        f"WHERE e.phase IN ('achieve', 'explore') AND ({which}) "
-        f"AND abs(e.measures['turn']) >= {2 * math.pi - FULL_TURN_SLACK} ORDER BY e.trial_id"
+        f"WHERE e.phase IN ('achieve', 'explore') AND e.success AND ({which}) "
+        f"ORDER BY e.trial_id"
     )
     con = connect(run_dir)
     try:

@@ -1,35 +1,53 @@
-"""Hop recovery: after a flip (or a roll) lands, hop takes over at the speed R(s) of the
-landing state s (paper, section 3: R : s → αv, the hop speed most likely to recover).
+"""Hop recovery: after a flip (or a roll) lands, hop takes over (paper, section 3: R : s → αv).
 
 Two forms:
 
 - the **rule** (:func:`recovery_speed`), used while the log holds no landing of a skill to learn
-  from (the flip's trials): the hop speed nearest the landing's own forward COM speed, within
-  the hop model's verified range, so the first recovery hop neither brakes nor pushes much;
-- the **fitted R** (:class:`RecoveryModel`), learned from the landing states in the log before
-  each later skill (:func:`fit`): every sampled landing state is set again in the simulator
-  and hopped on from at each of ``SPEEDS`` hop speeds for ``RECOVERY_HOPS`` hops; a new state
-  gets the speed that recovered best over its ``NEIGHBOURS`` nearest fitted states (in
-  standardised forward and vertical COM speed, pitch and hip angle). Measured on C1 (seed 1):
-  of 150 held-out flip landings, the rule recovers 5, the fitted R 12, the best speed for each
-  29.
+  from (the flip's trials): the hop model's action at the speed nearest the landing's own
+  forward COM speed, within its verified range, so the first hop neither brakes nor pushes much;
+- the **fitted recovery** (:class:`RecoveryModel`), learned from the landing states in the log
+  before each later skill (:func:`fit`). A flip lands at 2.5–3 m/s with the hip bent far
+  forward and the figure still turning, far from the landing of any hop gait, and no one hop
+  speed recovers most such landings (the paper's R, fitted from these landings, recovered 12 of
+  150 on C1 for five hops). So R is a short controller instead:
+
+  1. ``TRANSITIONS`` fixed transition hops, learned by CMA-ES over a sample of the log's
+     landing states to maximise the hops stood after them;
+  2. the **catch**: the gait of the library (``gaits.py``) whose fixed landing state is nearest
+     the landing after them, each hop corrected by its LQR gain, p = p* − K (e − e*);
+  3. the **ramp**: every ``RAMP_DWELL`` hops, the gait one ``RAMP_STEP`` nearer a target speed
+     (the next skill's hop speed in a chain; ``target`` otherwise).
+
+  The model's speed R(s) is the speed of the gait caught.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from acrocur import gaits
+from acrocur.action import Action
+from acrocur.action_space import ActionSpace
+from acrocur.gaits import GaitLibrary
 from acrocur.physics import FigureState
 from acrocur.skill_model import ChainModel
 
 RECOVERY_HOPS = 5  # hops after the skill's landing (spec §5)
-SPEEDS = 10  # hop speeds tried from each landing state, evenly over hop's verified range
-STATES = 300  # landing states a fit samples from the log at most
-NEIGHBOURS = 5
+TRANSITIONS = 2  # fixed hops between a fast landing and the catch
+RAMP_STEP = 0.1  # m/s: a ramp's change of gait
+RAMP_DWELL = 2  # hops at each gait of a ramp
+STATES = 300  # landing states drawn from the log at most
+# The fit
+FIT_STATES = 24  # landings a candidate is scored on (and as many held out)
+FIT_HOPS = 20  # hops after the landing a candidate is scored over
+FIT_GENERATIONS = 40
+FIT_POPSIZE = 12
+FIT_SIGMA = 0.1  # unit-cube step of the CMA-ES over the transition hops
 
 
 def recovery_speed(hop: ChainModel, landing: FigureState) -> float:
@@ -38,73 +56,151 @@ def recovery_speed(hop: ChainModel, landing: FigureState) -> float:
     return min(hi, max(lo, landing.com_vx))
 
 
-def features(state: FigureState) -> list[float]:
-    """What R looks at: forward and vertical COM speed (m/s), pitch folded to ±π and the hip
-    angle (rad)."""
-    return [state.com_vx, state.com_vz, state.folded_pitch, state.hip]
-
-
 @dataclass
 class RecoveryModel:
-    """R fitted from landing states: ``hops[i, j]``, how many of ``RECOVERY_HOPS`` hops (plus one
-    for all of them) state ``i`` stood at speed ``speeds[j]``."""
+    """The fitted recovery: ``transitions`` (hop actions), the gait library, the ramp's
+    default ``target`` (m/s); the hops stood (of ``FIT_HOPS``) from each held-out landing."""
 
-    speeds: list[float]  # m/s
-    states: list[list[float]]  # features of the fitted landing states
-    hops: list[list[int]]
-    trial_ids: list[int]
+    transitions: list[Action]
+    gaits: GaitLibrary
+    target: float
+    held_out: list[int] = field(default_factory=list)
+    trial_ids: list[int] = field(default_factory=list)
 
-    def __post_init__(self) -> None:
-        self._x = np.array(self.states, dtype=float).reshape(len(self.states), 4)
-        self._mu = self._x.mean(axis=0)
-        self._sd = self._x.std(axis=0) + 1e-9
-        self._hops = np.array(self.hops, dtype=float).reshape(len(self.states), len(self.speeds))
-
-    def speed_for(self, state: FigureState, default: float) -> float:
-        """m/s: the speed that recovered best from the nearest fitted states (ties: slower);
-        ``default`` where those tell the speeds apart in nothing."""
-        if not self.states:
-            return default
-        d2 = (((self._x - np.array(features(state))) / self._sd) ** 2).sum(axis=1)
-        near = np.argsort(d2, kind="stable")[:NEIGHBOURS]
-        total = self._hops[near].sum(axis=0)
-        if total.max() == total.min():
-            return default
-        return float(self.speeds[int(total.argmax())])
+    def start(self, landing: FigureState) -> Recovering:
+        """The controller of the hops after ``landing``. (Every landing gets the transition
+        hops: on C1 a flip's or roll's landing lies 30-60 LQR scales from the nearest gait's,
+        and a catch at once stood 5 hops after 8 of 60 roll landings, the transitions 14.)"""
+        return Recovering(self, self.transitions, self.target)
 
     @property
     def recovered(self) -> float:
-        """Share of the fitted states that some speed recovered for all the hops."""
-        return float((self._hops.max(axis=1) > RECOVERY_HOPS).mean()) if self.states else 0.0
+        """Share of the held-out landings it hopped on from for all ``FIT_HOPS`` hops."""
+        return float(np.mean([h >= FIT_HOPS for h in self.held_out])) if self.held_out else 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "kind": "recovery",
             "skill": "recovery",
-            "speeds": self.speeds,
-            "states": self.states,
-            "hops": self.hops,
+            "transitions": [a.to_list() for a in self.transitions],
+            "gaits": self.gaits.to_dict(),
+            "target": self.target,
+            "held_out": self.held_out,
+            "recovered": self.recovered,
             "trial_ids": self.trial_ids,
         }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RecoveryModel:
-        return cls(d["speeds"], d["states"], d["hops"], d["trial_ids"])
+        return cls(
+            [Action.from_list(a) for a in d["transitions"]],
+            GaitLibrary.from_dict(d["gaits"]),
+            d["target"],
+            d.get("held_out", []),
+            d["trial_ids"],
+        )
 
 
-def fit(sim, hop: ChainModel, landings: Sequence[tuple[int, FigureState]]) -> RecoveryModel:
-    """R from ``(trial id, landing state)`` pairs: each state hopped on from at every speed."""
-    lo, hi = hop.verified
-    speeds = [float(v) for v in np.linspace(lo, hi, SPEEDS)]
-    states, hops, ids = [], [], []
-    for trial_id, state in landings:
-        row = []
-        for v in speeds:
-            action = hop.action_for(v)
-            sim.reset(np.array(state.qpos), np.array(state.qvel))
-            ep = sim.run(lambda landing, k, a=action: a if k < RECOVERY_HOPS else None)
-            row.append(len(ep.landings) + int(ep.completed))
-        states.append(features(state))
-        hops.append(row)
-        ids.append(trial_id)
-    return RecoveryModel(speeds, states, hops, ids)
+class Recovering:
+    """One recovery under way: call :meth:`next` at each landing after the skill's."""
+
+    def __init__(self, model: RecoveryModel, transitions: Sequence[Action], target: float):
+        self.model = model
+        self.transitions = list(transitions)
+        self.target = target
+        self.hops = 0  # hops emitted so far
+        self.gait: int | None = None  # the library's gait being held, once caught
+        self._dwell = 0
+
+    @property
+    def speed(self) -> float:
+        """m/s: the gait caught, or NaN before the catch."""
+        return math.nan if self.gait is None else self.model.gaits.speeds[self.gait]
+
+    def next(self, state: FigureState, toward: float | None = None) -> Action:
+        """The hop from landing ``state``, the ramp heading for ``toward`` m/s (default: the
+        recovery's target)."""
+        self.hops += 1
+        if self.hops <= len(self.transitions):
+            return self.transitions[self.hops - 1]
+        library = self.model.gaits
+        if self.gait is None:
+            self.gait = library.nearest_state(state)
+        else:
+            self._dwell += 1
+            if self._dwell >= RAMP_DWELL:
+                self._dwell = 0
+                target = self.target if toward is None else toward
+                self.gait = library.step_toward(self.gait, target, RAMP_STEP)
+        return library.hop(self.gait, state)
+
+
+def hops_stood(sim, model: RecoveryModel, landing: FigureState, hops: int | None = None) -> int:
+    """Hops ``model`` stands from ``landing``, of ``hops`` (``FIT_HOPS``; one more when all of
+    them land)."""
+    hops = FIT_HOPS if hops is None else hops
+    sim.reset(np.array(landing.qpos), np.array(landing.qvel))
+    recovering = model.start(landing)
+    ep = sim.run(lambda L, k: recovering.next(L.state if L else landing) if k < hops else None)
+    return len(ep.landings) + int(ep.completed)
+
+
+def _score(sim, item) -> float:
+    """Mean hops stood over landings: ``item`` = (model dict, landing states)."""
+    model_dict, landings = item
+    model = RecoveryModel.from_dict(model_dict)
+    return float(np.mean([hops_stood(sim, model, s) for s in landings]))
+
+
+def fit(
+    runner,
+    library: GaitLibrary,
+    space: ActionSpace,
+    target: float,
+    landings: Sequence[tuple[int, FigureState]],
+    *,
+    seed: tuple[int, ...],
+    start: Sequence[Action] | None = None,
+    progress=None,
+) -> RecoveryModel:
+    """The transition hops, by CMA-ES in the hop's unit cube ``space``, that stand most hops
+    over every other of ``FIT_STATES * 2`` landings drawn evenly from ``landings``; scored on
+    the rest. The search starts at ``start`` (an earlier fit's transitions) or else at the
+    library's fastest gait's action, hopped twice. ``runner`` evaluates the candidates
+    (``runner.map``)."""
+    from acrocur.phases import cmaes
+
+    picked = list(landings)
+    if len(picked) > 2 * FIT_STATES:
+        picked = [picked[i] for i in np.linspace(0, len(picked) - 1, 2 * FIT_STATES).astype(int)]
+    train, held = [s for _, s in picked[0::2]], [s for _, s in picked[1::2]]
+    fastest = gaits.action(np.array(library.p[-1]))
+    x0 = np.concatenate([space.to_unit(a) for a in (start or [fastest] * TRANSITIONS)])
+    dim = space.dim
+
+    def model_of(x: np.ndarray) -> RecoveryModel:
+        x = np.clip(x, 0.0, 1.0)
+        moves = [space.from_unit(x[i * dim : (i + 1) * dim]) for i in range(TRANSITIONS)]
+        return RecoveryModel(moves, library, target, trial_ids=[t for t, _ in picked])
+
+    best = (math.inf, x0)
+    if train:
+        es = cmaes.start(x0, FIT_SIGMA, FIT_POPSIZE, seed)
+        for generation in range(FIT_GENERATIONS):
+            xs = [np.asarray(x) for x in es.ask()]
+            scores = runner.map(_score, [(model_of(x).to_dict(), train) for x in xs])
+            costs = [-s for s in scores]
+            es.tell(xs, costs)
+            i = int(np.argmin(costs))
+            if costs[i] < best[0]:
+                best = (costs[i], xs[i])
+            if progress:
+                progress(generation + 1, FIT_GENERATIONS, -best[0])
+    model = model_of(best[1])
+    model.held_out = [int(h) for h in runner.map(_held_out, [(model.to_dict(), s) for s in held])]
+    return model
+
+
+def _held_out(sim, item) -> int:
+    model_dict, landing = item
+    return hops_stood(sim, RecoveryModel.from_dict(model_dict), landing)

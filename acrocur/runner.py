@@ -13,9 +13,9 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from typing import Protocol
+from typing import Any, Protocol
 
 from acrocur.morphology import Morphology
 from acrocur.simulator import Simulator
@@ -27,6 +27,11 @@ class Runner(Protocol):
     workers: int
 
     def run(self, specs: Sequence[TrialSpec]) -> list[TrialOutcome]: ...
+
+    def map(self, fn: Callable[[Simulator, Any], Any], items: Sequence[Any]) -> list[Any]:
+        """``fn(simulator, item)`` for each item, in order: simulation that is not a trial
+        (fitting the hop recovery). ``fn`` must be a module-level function."""
+        ...
 
     def close(self) -> None: ...
 
@@ -60,6 +65,9 @@ class SerialRunner:
 
     def run(self, specs: Sequence[TrialSpec]) -> list[TrialOutcome]:
         return [self.evaluator.evaluate(s) for s in specs]
+
+    def map(self, fn, items):
+        return [fn(self.evaluator.sim, item) for item in items]
 
     def close(self) -> None:
         pass
@@ -99,6 +107,11 @@ def _evaluate_chunk(specs: Sequence[TrialSpec]) -> list[TrialOutcome]:
     return [_worker.evaluate(s) for s in specs]
 
 
+def _call(fn, item):
+    assert _worker is not None, "worker not initialised"
+    return fn(_worker.sim, item)
+
+
 class ProcessRunner:
     """Evaluates in a pool of processes started once, each with its own simulator."""
 
@@ -114,6 +127,9 @@ class ProcessRunner:
         size = max(1, len(specs) // (self.workers * TASKS_PER_WORKER))
         chunks = [list(specs[i : i + size]) for i in range(0, len(specs), size)]
         return [out for chunk in self._pool.map(_evaluate_chunk, chunks) for out in chunk]
+
+    def map(self, fn, items):
+        return list(self._pool.map(_call, [fn] * len(items), items))
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -163,6 +179,10 @@ class RayRunner:
         ]
         return [out for chunk in self._ray.get(refs) for out in chunk]
 
+    def map(self, fn, items):
+        call = self._ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(_ray_call)
+        return self._ray.get([call.remote(self._morph, self._timestep, fn, i) for i in items])
+
     def close(self) -> None:
         pass  # the cluster outlives the run; a local Ray ends with the process
 
@@ -172,10 +192,7 @@ _ray_evaluators: dict[tuple[str, float], TrialEvaluator] = {}
 
 
 def _ray_evaluate(morph: Morphology, timestep: float, specs: list[TrialSpec]):
-    key = (morph.digest, timestep)
-    if key not in _ray_evaluators:
-        _ray_evaluators[key] = TrialEvaluator(morph, timestep)
-    evaluator = _ray_evaluators[key]
+    evaluator = _ray_evaluator(morph, timestep)
     crash = os.environ.get("ACROCUR_TEST_CRASH_ONCE")  # fault injection for the tests
     if crash:
         trial_id, marker = crash.split(":", 1)
@@ -183,6 +200,17 @@ def _ray_evaluate(morph: Morphology, timestep: float, specs: list[TrialSpec]):
             open(marker, "w").close()
             os._exit(1)  # the worker dies in the middle of its batch
     return [evaluator.evaluate(s) for s in specs]
+
+
+def _ray_evaluator(morph: Morphology, timestep: float) -> TrialEvaluator:
+    key = (morph.digest, timestep)
+    if key not in _ray_evaluators:
+        _ray_evaluators[key] = TrialEvaluator(morph, timestep)
+    return _ray_evaluators[key]
+
+
+def _ray_call(morph: Morphology, timestep: float, fn, item):
+    return fn(_ray_evaluator(morph, timestep).sim, item)
 
 
 class RunnerError(RuntimeError):

@@ -13,7 +13,8 @@ angle and log-stiffness). It prints the largest |eigenvalues| of A (below 1: the
 locally stable) and of A − BK, K the discrete LQR gain; then speed changes from steady hops,
 with the action switched at once (open loop) and with a ramp of
 0.1 m/s per hop in which each hop's action is corrected by its gait's K from the landing state.
-A diagnostic (docs/decisions.md, "Recovery"), not part of the curriculum.
+A diagnostic (docs/decisions.md, "Recovery"); the curriculum's gait library (acrocur/gaits.py)
+is built from the same linearisation.
 
 Example:
   .venv/bin/python scripts/hop_poincare.py runs/c1
@@ -26,106 +27,28 @@ import argparse
 import math
 from pathlib import Path
 
-import mujoco
 import numpy as np
-import scipy.linalg as sla
 
 from acrocur import learning, skill_model
-from acrocur.action import Action, Piece
 from acrocur.experience_log import as_dicts, connect, landing_state
-from acrocur.model import SITE_HEEL, SITE_TOE
+from acrocur.gaits import SETTLE_HOPS, GaitFinder, action, landing_vector, params
 from acrocur.simulator import Simulator
 
-# Finite-difference steps. Not smaller: a landing falls on a whole physics step, so the map
-# jumps by about 0.01 m/s and 0.01-0.1 rad/s when the landing moves by one, and steps half these
-# sizes made the eigenvalues swing by 0.1-0.5.
-STATE_STEP = np.array([0.01, 0.01, 0.02, 0.02, 0.06, 0.06])  # rad, rad, m/s, m/s, rad/s, rad/s
-PARAM_STEP = np.array([0.002, 0.01, 0.02, 0.002, 0.01, 0.02, 0.01, 0.02])  # s, rad, log N·m/rad
-STATE_SCALE = np.array([0.05, 0.05, 0.1, 0.1, 0.5, 0.5])  # LQR: the deviations weighed alike
-PARAM_SCALE = np.array([0.01, 0.1, 0.3, 0.01, 0.1, 0.3, 0.1, 0.3])
-SETTLE_HOPS = 30
 
+class Gaits(GaitFinder):
+    """The run's learned gaits, linearised on demand, with speed changes between them."""
 
-def params(a: Action) -> np.ndarray:
-    p = []
-    for i, piece in enumerate(a.pieces):
-        if i < 2:
-            p.append(piece.duration)
-        p += [piece.theta, math.log(piece.kp)]
-    return np.array(p)
-
-
-def action(p: np.ndarray) -> Action:
-    d1, t1, k1, d2, t2, k2, t3, k3 = p
-    return Action(
-        (
-            Piece(max(0.0, d1), t1, math.exp(k1)),
-            Piece(max(0.0, d2), t2, math.exp(k2)),
-            Piece(0.0, t3, math.exp(k3)),
-        )
-    )
-
-
-def landing_vector(state) -> np.ndarray:
-    """(pitch folded to ±π, hip angle, forward and vertical speed, pitch and hip rates)."""
-    return np.array([state.folded_pitch, state.qpos[3], *state.qvel[:4]])
-
-
-class Gaits:
     def __init__(self, sim: Simulator, hop):
-        self.sim, self.hop = sim, hop
-        m = sim.model
-        self._soles = [
-            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in (SITE_HEEL, SITE_TOE)
-        ]
+        super().__init__(sim, hop)
         self.lqr: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def steady(self, v: float):
-        a = self.hop.action_for(v)
-        self.sim.reset(*self.sim.rest_state())
-        ep = self.sim.run(lambda L, k: a if k < SETTLE_HOPS else None)
-        return ep.landings[-1].state if ep.completed else None
-
-    def _set(self, base, e: np.ndarray) -> None:
-        """The landing state ``base`` with its pitch, hip and rates set to ``e``, raised or
-        lowered so the sole's lowest point stays where it was."""
-        q, v = np.array(base.qpos, float), np.array(base.qvel, float)
-        self.sim.reset(q.copy(), v)
-        z0 = self.sim.physics.data.site_xpos[self._soles, 2].min()
-        q[2:4], v[:4] = e[:2], e[2:]
-        self.sim.reset(q, v)
-        q[1] -= self.sim.physics.data.site_xpos[self._soles, 2].min() - z0
-        self.sim.reset(q, v)
-
-    def one_hop(self, base, e, p):
-        self._set(base, e)
-        a = action(p)
-        ep = self.sim.run(lambda L, k: a if k < 1 else None)
-        if not ep.landings:
-            raise ArithmeticError("fell within the hop")
-        return landing_vector(ep.landings[0].state)
-
-    def linearise(self, v: float):
+    def linearise_gait(self, v: float):
         base = self.steady(v)
         if base is None:
             return None
         e0, p0 = landing_vector(base), params(self.hop.action_for(v))
-        residual = np.abs(self.one_hop(base, e0, p0) - e0).max()
-        A = np.column_stack(
-            [
-                (self.one_hop(base, e0 + d, p0) - self.one_hop(base, e0 - d, p0)) / (2 * d.max())
-                for d in np.diag(STATE_STEP)
-            ]
-        )
-        B = np.column_stack(
-            [
-                (self.one_hop(base, e0, p0 + d) - self.one_hop(base, e0, p0 - d)) / (2 * d.max())
-                for d in np.diag(PARAM_STEP)
-            ]
-        )
-        Q, R = np.diag(STATE_SCALE**-2.0), np.diag(PARAM_SCALE**-2.0)
-        X = sla.solve_discrete_are(A, B, Q, R)
-        K = np.linalg.solve(R + B.T @ X @ B, B.T @ X @ A)
+        residual = np.abs(self.one_hop(base, e0, p0)[0] - e0).max()
+        A, B, K = self.linearise(base, e0, p0)
         self.lqr[v] = (e0, p0, K)
         return residual, A, B, K
 
@@ -176,7 +99,7 @@ def main() -> None:
     print("gait m/s  fixed-point residual  |eig A| (open loop)  |eig A-BK| (LQR)")
     for v in np.round(np.arange(math.ceil(lo * 10) / 10, hi, 0.1), 2):
         try:
-            got = gaits.linearise(float(v))
+            got = gaits.linearise_gait(float(v))
         except ArithmeticError as e:
             print(f"{v:8.2f}  {e}")
             continue

@@ -290,18 +290,27 @@ def test_acrobatics_has_no_phase_to_run_by_hand(hop_flip_skill_run):
         learning.run_phase(hop_flip_skill_run, "acrobatics", "explore", trials=10)
 
 
-def test_hop_flip_recovers_with_an_r_fitted_from_the_flips_landing_states(c1, hop_flip_skill_run):
-    """R is fitted once, before hop-flip, from the flips' landings in the log; every hop-flip
-    trial carries it, and a fitted state hopped on again stands as long as the fit says."""
-    import numpy as np
-
+def test_hop_flip_recovers_with_a_recovery_fitted_from_the_flips_landing_states(
+    c1, hop_flip_skill_run
+):
+    """The recovery is fitted once, before hop-flip, from the flips' landings in the log, on
+    the hop model's gait library; every hop-flip trial carries it, and a held-out landing
+    hopped on again stands as long as the fit says."""
+    from acrocur import recovery
     from acrocur.experience_log import read_context
-    from acrocur.recovery import RECOVERY_HOPS, RecoveryModel
+    from acrocur.gaits import GaitLibrary
 
     run = hop_flip_skill_run
-    path = run / "models" / "recovery-hop-flip.json"
-    r = RecoveryModel.from_dict(json.loads(path.read_text()))
-    assert r.trial_ids and len(r.states) == len(r.trial_ids) == len(r.hops)
+    r = recovery.RecoveryModel.from_dict(
+        json.loads((run / "models" / "recovery-hop-flip.json").read_text())
+    )
+    library = GaitLibrary.from_dict(json.loads((run / "models" / "gaits.json").read_text()))
+    assert r.gaits.to_dict() == library.to_dict()
+    assert len(r.transitions) == recovery.TRANSITIONS
+    lo, hi = skill_model.load(run, "hop").verified
+    assert lo - 0.1 <= library.speeds[0] and library.learned_top <= hi + 0.1
+    assert library.speeds == sorted(library.speeds)
+    assert r.trial_ids and len(r.held_out) == len(r.trial_ids) // 2
     flips = {
         t
         for (t,) in _rows(
@@ -312,11 +321,42 @@ def test_hop_flip_recovers_with_an_r_fitted_from_the_flips_landing_states(c1, ho
     assert set(r.trial_ids) <= flips
     ((digest,),) = _rows(run, "SELECT DISTINCT context FROM experiences WHERE skill = 'hop-flip'")
     assert [n for n, _ in read_context(run, digest)] == ["hop", "flip", "recovery-hop-flip"]
-    # the first fitted state, hopped on again at the fit's first speed
-    hop = skill_model.load(run, "hop")
-    (landing,) = [L for L in read_trial(run, r.trial_ids[0])[1].landings if L.index == 1]
+    # the first held-out landing, hopped on again
+    (landing,) = [L for L in read_trial(run, r.trial_ids[1])[1].landings if L.index == 1]
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
-    sim.reset(np.array(landing.state.qpos), np.array(landing.state.qvel))
-    action = hop.action_for(r.speeds[0])
-    ep = sim.run(lambda L, k: action if k < RECOVERY_HOPS else None)
-    assert len(ep.landings) + int(ep.completed) == r.hops[0][0]
+    assert recovery.hops_stood(sim, r, landing.state) == r.held_out[0]
+
+
+def test_a_ramp_repeats_until_its_gait_is_at_the_next_skills_speed(c1, hop_flip_skill_run):
+    """From a steady hop caught by the fitted recovery, the recovery heads for a slower speed
+    and the last ramp hop repeats until the gait held is the one at that speed; then the hops
+    at that speed follow, open loop."""
+    from acrocur import gaits, recovery
+    from acrocur.skills.sequence import Sequence
+
+    run = hop_flip_skill_run
+    r = recovery.RecoveryModel.from_dict(
+        json.loads((run / "models" / "recovery-hop-flip.json").read_text())
+    )
+    hop = skill_model.load(run, "hop")
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+    lib = r.gaits
+    slow = 0.5
+    fast = lib.speeds[lib.index(min(1.0, lib.learned_top))]
+    landing = gaits.GaitFinder(sim, hop).steady(fast)
+    stages = [
+        *Sequence.recovery(2, toward=slow),
+        *Sequence.ramp(slow, 2, most=30),
+        *Sequence.hops(slow, 3),
+    ]
+    seq = Sequence(stages, hop, recovering=recovery.Recovering(r, [], r.target))
+    sim.reset(np.array(landing.qpos), np.array(landing.qvel))
+    ep = seq.run(sim)
+    assert ep.completed, ep.reason
+    assert seq._emitted == sorted(seq._emitted)
+    ramp_end = len(seq._emitted) - 1 - seq._emitted[::-1].index(3)
+    assert seq.held[0] == fast  # caught at once on the gait it hops in
+    assert seq.held[ramp_end] == lib.speeds[lib.index(slow)]
+    steps = round((fast - lib.speeds[lib.index(slow)]) / recovery.RAMP_STEP)
+    assert ramp_end == steps * recovery.RAMP_DWELL  # two hops a step of 0.1 m/s
+    assert all(h != h for h in seq.held[ramp_end + 1 :])  # the hops at the speed: open loop

@@ -3,10 +3,12 @@
 A chain of ``CHAIN_LENGTH`` skills is drawn from the run's learned models: each skill with a
 verified range, its parameters uniform in that range, its action the model's answer. A flip
 starts from rest, so it may open a chain only; each hop-flip or hop-roll is done as it was
-learned, after ``PRE_HOPS`` hops at its speed αv; between the recovery hops of the skill before
-and those, ``RAMP_HOPS`` hops change the speed evenly (a jump from a 1.9 m/s recovery to a
-slow hop falls). A chain succeeds when every stage lands on its foot and every skill turns
-fully; its measures say how many skills landed (``landed``) and how many came within
+learned, after ``PRE_HOPS`` hops at its speed αv. Between them the skill before recovers
+(``recovery.py``; a flip with the hop-flip's fitted recovery) heading for that speed αv, and
+then ramps on at the recovery's pace until it is there (``RAMP_MOST`` hops at most; a jump from
+a 3 m/s landing to a slow hop falls). Without a fitted recovery, ``RAMP_HOPS`` hops change the
+speed evenly from the rule's. A chain succeeds when every stage lands on its foot and every
+skill turns fully; its measures say how many skills landed (``landed``) and how many came within
 tolerance of their request (``on_target``), and each skill's length and height (``length_1``,
 ``height_1``, …).
 
@@ -32,6 +34,7 @@ from acrocur.trial import TrialOutcome, TrialSpec
 CHAIN_LENGTH = 5  # skills per chain (spec §9: random chains of 5 skills)
 CHAINED = ("flip", "hop-flip", "hop-roll")
 RAMP_HOPS = 3  # hops between one skill's recovery and the next one's hops at αv
+RAMP_MOST = 60  # hops the last of them may take to reach αv: 3 m/s down to 0.1 at 0.1 a 2 hops
 ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from their start
 
 
@@ -96,12 +99,13 @@ class Acrobatics(Skill):
         """The chain's stages; ``recoveries``: the fitted R of each chained skill that has one."""
         recoveries = recoveries or {}
         stages: list[Stage] = []
+        fallback = next((recoveries[n] for n in self.recovery_skills if recoveries.get(n)), None)
         for i, link in enumerate(chain):
             label = f"{link['skill']} #{i + 1}"
             if link["skill"] != "flip":
                 speed = link["init"]["speed"]
                 if i > 0:  # from the recovery hops' speed to this skill's, a step at a time
-                    stages += Sequence.ramp(speed, RAMP_HOPS, before=label)
+                    stages += Sequence.ramp(speed, RAMP_HOPS, before=label, most=RAMP_MOST)
                 stages += Sequence.hops(speed, PRE_HOPS, before=label)
             stages.append(
                 Stage(
@@ -110,10 +114,11 @@ class Acrobatics(Skill):
                     action=Action.from_list(link["action"]),
                     body_contact=link["skill"] in ROLLS,
                     from_start=link["skill"] in ROLLS,
-                    recovery=recoveries.get(link["skill"]),
+                    recovery=recoveries.get(link["skill"]) or fallback,
                 )
             )
-            stages += Sequence.recovery(after=label)
+            after = chain[i + 1]["init"].get("speed") if i + 1 < len(chain) else None
+            stages += Sequence.recovery(after=label, toward=after)
         return stages
 
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:

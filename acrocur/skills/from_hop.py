@@ -88,9 +88,12 @@ class FromHop(Skill):
     def achieve_score(self, outcome: TrialOutcome) -> float:
         # As the flip's: how far from a full turn, then how many recovery hops landed; a
         # motion that goes backwards is no start for one that goes forwards.
+        # The turn's error is not capped: on a ladder's new rung the action first thrown mostly
+        # turns the figure barely at all (C1: 900 trials at 0.5 m/s turned 0.02-0.24 rad), and a
+        # cap at π made all of them score alike, leaving CMA-ES nothing to follow.
         a = outcome.achieved
         landed = outcome.n_landings
-        error = min(math.pi, abs(abs(a.get("turn", 0.0)) - 2 * math.pi))
+        error = min(2 * math.pi, abs(abs(a.get("turn", 0.0)) - 2 * math.pi))
         if landed <= PRE_HOPS:
             return 20.0 + error + (PRE_HOPS - landed)
         backward = BACKWARD_COST * max(0.0, -a.get("length", 0.0))

@@ -1,8 +1,10 @@
 """A trial as a sequence of stages (spec §5): hops at a speed, a skill's action, recovery hops.
 
-One action is emitted per stage, at the start and at each landing. A skill's stage ends at its
-landing; the recovery hop after it then checks the turn (a flip or a roll turns the figure by
-one full turn, either way round) and asks R(s) for the speed to hop on at. After the episode,
+One action is emitted per stage, at the start and at each landing; a ramp stage repeats until
+its speed is reached. A skill's stage ends at its landing; the recovery hop after it then checks
+the turn (a flip or a roll turns the figure by one full turn, either way round) and hands the
+hops on to the skill's recovery (``recovery.py``: transition hops, then a gait's feedback) or,
+without a fitted one, to the rule's hop speed R(s). After the episode,
 :meth:`Sequence.result` says which stage failed and what each skill's motion achieved:
 
     length  αl = x_foot(landing) − x_foot(take-off)     (m; for a roll, from the foot at the
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acrocur.action import Action
-from acrocur.recovery import RECOVERY_HOPS, RecoveryModel, recovery_speed
+from acrocur.recovery import RECOVERY_HOPS, Recovering, RecoveryModel, recovery_speed
 from acrocur.simulator import Episode, Simulator
 from acrocur.skill_model import ChainModel
 
@@ -29,8 +31,10 @@ NO_FULL_TURN = "no full turn"
 
 @dataclass(frozen=True)
 class Stage:
-    # "hop" (at ``speed``), "skill" (``action``), "recover" (at R of the last landing), "ramp"
-    # (from R toward ``speed``, ``share`` of the way)
+    # "hop" (at ``speed``), "skill" (``action``), "recover" (at R of the last landing; a fitted
+    # recovery ramps toward ``speed`` where given), "ramp" (from R toward ``speed``: ``share``
+    # of the way by the rule; with a fitted recovery, repeated until its gait is at ``speed``,
+    # ``repeats`` hops at most)
     kind: str
     label: str  # where a failure happened: "hop 3", "the hop-flip", "recovery hop 2"
     action: Action | None = None
@@ -38,6 +42,7 @@ class Stage:
     body_contact: bool = False  # the body may touch the ground (a roll)
     from_start: bool = False  # a skill's length counts from its start, not its take-off
     share: float = 1.0  # how far a ramp hop has come from R to ``speed``
+    repeats: int = 1
     # the R a skill's recovery hops use, fitted where the skill was learned with one; None: the
     # rule (the flip)
     recovery: RecoveryModel | None = None
@@ -60,24 +65,41 @@ class SkillResult:
 class Sequence:
     """The controller of one trial's stages, and the reading of its episode."""
 
-    def __init__(self, stages: list[Stage], hop: ChainModel):
+    def __init__(self, stages: list[Stage], hop: ChainModel, recovering: Recovering | None = None):
+        """``recovering``: a fitted recovery already under way where the stages begin with its
+        hops (a sequence started from a landing rather than from rest)."""
         self.stages = stages
         self.hop = hop
-        self._start: dict[int, tuple[float, float]] = {}  # skill stage -> (pitch, foot x)
-        self._recovery: float | None = None
+        # skill stage -> (pitch, foot x, the action's index in the episode)
+        self._start: dict[int, tuple[float, float, int]] = {}
+        self._recovery: float | None = None  # m/s, the rule's R
+        self._recovering = recovering  # the fitted recovery under way
+        self._caught: dict[int, float] = {}  # skill stage -> speed its recovery caught, m/s
+        self._emitted: list[int] = []  # the stage of each action emitted
+        # m/s, per action emitted: the gait a fitted recovery held (NaN for any other action)
+        self.held: list[float] = []
         self.turn_failed_at: int | None = None  # the stage a turn check ended the trial at
 
     @staticmethod
-    def recovery(n: int = RECOVERY_HOPS, after: str = "") -> list[Stage]:
+    def recovery(
+        n: int = RECOVERY_HOPS, after: str = "", toward: float | None = None
+    ) -> list[Stage]:
         suffix = f" after {after}" if after else ""
-        return [Stage("recover", f"recovery hop {i + 1}{suffix}") for i in range(n)]
+        return [Stage("recover", f"recovery hop {i + 1}{suffix}", speed=toward) for i in range(n)]
 
     @staticmethod
-    def ramp(speed: float, n: int, before: str = "") -> list[Stage]:
-        """``n`` hops changing speed evenly from the last R toward ``speed``."""
+    def ramp(speed: float, n: int, before: str = "", most: int = 1) -> list[Stage]:
+        """``n`` hops changing speed evenly from the last R toward ``speed`` by the rule; with
+        a fitted recovery, the last of them repeats until its gait is there (``most`` hops)."""
         suffix = f" before {before}" if before else ""
         return [
-            Stage("ramp", f"speed-change hop {i + 1}{suffix}", speed=speed, share=(i + 1) / (n + 1))
+            Stage(
+                "ramp",
+                f"speed-change hop {i + 1}{suffix}",
+                speed=speed,
+                share=(i + 1) / (n + 1),
+                repeats=most if i == n - 1 else 1,
+            )
             for i in range(n)
         ]
 
@@ -95,32 +117,52 @@ class Sequence:
             track_height=True,
         )
 
+    def _next_stage(self) -> int:
+        """The stage of the next action: the one after the last, or the last again where it is
+        a ramp whose fitted recovery has not reached its speed."""
+        if not self._emitted:
+            return 0
+        i = self._emitted[-1]
+        stage, r = self.stages[i], self._recovering
+        if stage.kind == "ramp" and r is not None and r.gait is not None:
+            repeated = len(self._emitted) - self._emitted.index(i)
+            if repeated < stage.repeats and r.gait != r.model.gaits.index(stage.speed):
+                return i
+        return i + 1
+
     def _control(self, landing, k: int, start) -> Action | None:
-        if k >= len(self.stages):
+        i = self._next_stage()
+        if i >= len(self.stages):
             return None
-        stage = self.stages[k]
+        stage = self.stages[i]
         state = landing.state if landing is not None else start
-        if k > 0 and self.stages[k - 1].kind == "skill":
-            pitch0, _ = self._start[k - 1]
+        if i > 0 and self.stages[i - 1].kind == "skill" and self._emitted[-1] == i - 1:
+            skill = self.stages[i - 1]
+            pitch0, _, _ = self._start[i - 1]
             if abs(abs(state.pitch - pitch0) - 2 * math.pi) > FULL_TURN_SLACK:
-                self.turn_failed_at = k - 1
+                self.turn_failed_at = i - 1
                 return None
-            self._recovery = self.recovery_speed(self.stages[k - 1], state)
+            self._recovery = recovery_speed(self.hop, state)
+            self._recovering = skill.recovery.start(state) if skill.recovery else None
+        self._emitted.append(i)
+        self.held.append(math.nan)
         if stage.kind == "skill":
-            self._start[k] = (state.pitch, state.foot_x)
+            self._start[i] = (state.pitch, state.foot_x, k)
             return stage.action
         if stage.kind == "hop":
             return self.hop.action_for(stage.speed)
+        if self._recovering is not None:  # recover or ramp, with the fitted recovery
+            action = self._recovering.next(state, toward=stage.speed)
+            self.held[-1] = self._recovering.speed
+            skill_stage = max((j for j in self._start if j < i), default=None)
+            if skill_stage is not None and skill_stage not in self._caught:
+                self._caught[skill_stage] = self._recovering.speed
+            return action
         if stage.kind == "ramp":
             return self.hop.action_for(
                 self._recovery + stage.share * (stage.speed - self._recovery)
             )
         return self.hop.action_for(self._recovery)
-
-    def recovery_speed(self, skill: Stage, state) -> float:
-        """m/s: R of the landing state that ends ``skill``'s stage, by its fitted R or the rule."""
-        rule = recovery_speed(self.hop, state)
-        return rule if skill.recovery is None else skill.recovery.speed_for(state, default=rule)
 
     # --- reading the episode -----------------------------------------------------------------
     def failure(self, ep: Episode) -> str | None:
@@ -128,22 +170,22 @@ class Sequence:
         if self.turn_failed_at is not None:
             return f"{NO_FULL_TURN} in {self.stages[self.turn_failed_at].label}"
         if not ep.completed:
-            return (
-                f"{ep.reason} in {self.stages[min(len(ep.landings), len(self.stages) - 1)].label}"
-            )
+            k = min(len(ep.landings), len(self._emitted) - 1)
+            return f"{ep.reason} in {self.stages[self._emitted[k]].label}"
         return None
 
     def skill_results(self, ep: Episode) -> list[SkillResult]:
         """One result per skill stage, in order."""
         out = []
-        for k, stage in enumerate(self.stages):
+        for i, stage in enumerate(self.stages):
             if stage.kind != "skill":
                 continue
-            if k >= len(ep.landings) or k not in self._start:
+            k = self._start.get(i, (0, 0, len(ep.landings)))[2]  # the skill's action
+            if k >= len(ep.landings):
                 out.append(SkillResult(False))
                 continue
-            land = ep.landings[k]  # the landing that ends stage k
-            pitch0, foot0 = self._start[k]
+            land = ep.landings[k]  # the landing that ends the skill's stage
+            pitch0, foot0, _ = self._start[i]
             turn = land.state.pitch - pitch0
             take_off = foot0 if stage.from_start else land.takeoff_foot_x
             recovery = [L.state for L in ep.landings[k + 1 : k + 1 + RECOVERY_HOPS]]
@@ -154,7 +196,11 @@ class Sequence:
                     height=land.peak_height,
                     turn=turn,
                     full_turn=abs(abs(turn) - 2 * math.pi) <= FULL_TURN_SLACK,
-                    recovery_speed=self.recovery_speed(stage, land.state),
+                    recovery_speed=(
+                        self._caught.get(i, math.nan)
+                        if stage.recovery is not None
+                        else recovery_speed(self.hop, land.state)
+                    ),
                     spread=hop_spread(recovery),
                     body_touched=k in ep.body_touched,
                 )

@@ -1,0 +1,289 @@
+"""Hop gaits as fixed points of the one-hop map, each with a feedback gain (LQR).
+
+A hop gait at speed v repeats one landing state e* with one action p*: hopped from e* with p*,
+the figure lands in e* again and has moved at v. Near it the one-hop map, landing state to
+next landing state, is linear:
+
+    e' − e* ≈ A (e − e*) + B (p − p*)
+
+with e the landing state (leg pitch folded to ±π, hip angle, forward and vertical speed, pitch
+and hip rates; rad, m/s, rad/s) and p the hop action's 8 parameters (the two timed pieces'
+durations, every piece's target angle and log-stiffness; s, rad, log N·m/rad). The discrete LQR
+gain K of (A, B) gives the hop that pulls a landing back toward the gait: p = p* − K (e − e*).
+
+The library has one gait every ``GRID`` m/s: the hop model's own gaits over its verified
+range (hopped from rest until they settle), and faster ones found by continuation from the
+fastest of those (a fixed point solved at v + GRID from the one at v) up to ``FAST_TOP``: a
+flip lands at 2.5–3 m/s, faster than any hop the hop skill learns. Measured on C1 (seed 1):
+the learned gaits' largest |eigenvalue| is 0.50–0.87 open loop, the fast ones' below 1 with
+the LQR; ``docs/decisions.md``, "Recovery", has the numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+import scipy.linalg as sla
+
+from acrocur.action import Action, Piece
+from acrocur.model import SITE_HEEL, SITE_TOE
+from acrocur.physics import FigureState
+from acrocur.simulator import Simulator
+
+GRID = 0.1  # m/s between the library's gaits
+FAST_TOP = 3.0  # m/s: the continuation stops here
+SETTLE_HOPS = 30  # hops from rest after which a learned gait's landing is its fixed point
+# Finite-difference steps. Not smaller: a landing falls on a whole physics step, so the map
+# jumps by about 0.01 m/s and 0.01-0.1 rad/s when the landing moves by one, and steps half these
+# sizes made the eigenvalues swing by 0.1-0.5.
+STATE_STEP = np.array([0.01, 0.01, 0.02, 0.02, 0.06, 0.06])  # rad, rad, m/s, m/s, rad/s, rad/s
+PARAM_STEP = np.array([0.002, 0.01, 0.02, 0.002, 0.01, 0.02, 0.01, 0.02])  # s, rad, log N·m/rad
+STATE_SCALE = np.array([0.05, 0.05, 0.1, 0.1, 0.5, 0.5])  # LQR: the deviations weighed alike
+PARAM_SCALE = np.array([0.01, 0.1, 0.3, 0.01, 0.1, 0.3, 0.1, 0.3])
+# The continuation's Gauss-Newton
+SPEED_SCALE = 0.02  # m/s: what a speed error weighs against a landing-state error of one scale
+PARAM_PULL = 0.03  # weight of staying near the previous gait's action (the action is free: 8
+# parameters for 6 state equations and one of speed)
+SOLVE_ITERATIONS = 25
+FIXED_POINT_TOLERANCE = 0.02  # largest |e' − e| (state units) a solved gait may keep
+
+
+def landing_vector(state: FigureState) -> np.ndarray:
+    """e: (pitch folded to ±π, hip angle, forward and vertical speed, pitch and hip rates)."""
+    return np.array([state.folded_pitch, state.qpos[3], *state.qvel[:4]])
+
+
+def params(a: Action) -> np.ndarray:
+    """p of a 3-piece hop action."""
+    p = []
+    for i, piece in enumerate(a.pieces):
+        if i < 2:
+            p.append(piece.duration)
+        p += [piece.theta, math.log(piece.kp)]
+    return np.array(p)
+
+
+def action(p: np.ndarray) -> Action:
+    """The 3-piece hop action of parameters p (durations clipped at 0)."""
+    d1, t1, k1, d2, t2, k2, t3, k3 = (float(x) for x in p)
+    return Action(
+        (
+            Piece(max(0.0, d1), t1, math.exp(k1)),
+            Piece(max(0.0, d2), t2, math.exp(k2)),
+            Piece(0.0, t3, math.exp(k3)),
+        )
+    )
+
+
+@dataclass
+class GaitLibrary:
+    """Gaits by speed: fixed landing state ``e[i]``, action ``p[i]``, LQR gain ``K[i]`` (8×6)."""
+
+    speeds: list[float]  # m/s, ascending
+    e: list[list[float]]
+    p: list[list[float]]
+    K: list[list[list[float]]]
+    learned_top: float  # m/s: the fastest gait taken from the hop model; faster ones solved
+
+    def __post_init__(self) -> None:
+        self._e = np.array(self.e, dtype=float).reshape(len(self.speeds), 6)
+        self._p = np.array(self.p, dtype=float).reshape(len(self.speeds), 8)
+        self._K = np.array(self.K, dtype=float).reshape(len(self.speeds), 8, 6)
+
+    def index(self, speed: float) -> int:
+        """The gait nearest ``speed`` (m/s)."""
+        return int(np.abs(np.array(self.speeds) - speed).argmin())
+
+    def nearest_state(self, state: FigureState) -> int:
+        """The gait whose fixed landing state is nearest ``state`` (in LQR scales)."""
+        d = ((self._e - landing_vector(state)) / STATE_SCALE) ** 2
+        return int(d.sum(axis=1).argmin())
+
+    def step_toward(self, i: int, speed: float, step: float) -> int:
+        """The gait at most ``step`` m/s from gait ``i``, toward ``speed``."""
+        v = self.speeds[i]
+        return self.index(v + max(-step, min(step, speed - v)))
+
+    def hop(self, i: int, state: FigureState) -> Action:
+        """The hop that pulls landing ``state`` toward gait ``i``: p* − K (e − e*)."""
+        e = landing_vector(state)
+        return action(self._p[i] - self._K[i] @ (e - self._e[i]))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "gaits",
+            "skill": "gaits",
+            "speeds": self.speeds,
+            "e": self.e,
+            "p": self.p,
+            "K": self.K,
+            "learned_top": self.learned_top,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GaitLibrary:
+        return cls(d["speeds"], d["e"], d["p"], d["K"], d["learned_top"])
+
+
+class GaitFinder:
+    """Finds gaits and their gains with one simulator, from a run's hop model."""
+
+    def __init__(self, sim: Simulator, hop):
+        self.sim, self.hop = sim, hop
+        self._soles = [
+            mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in (SITE_HEEL, SITE_TOE)
+        ]
+
+    def steady(self, v: float) -> FigureState | None:
+        """The landing after ``SETTLE_HOPS`` hops from rest with the hop model's action for v."""
+        a = self.hop.action_for(v)
+        self.sim.reset(*self.sim.rest_state())
+        ep = self.sim.run(lambda landing, k: a if k < SETTLE_HOPS else None)
+        return ep.landings[-1].state if ep.completed else None
+
+    def place(self, base: FigureState, e: np.ndarray) -> None:
+        """Set the simulator to landing state ``base`` with its pitch, hip and rates set to
+        ``e``, raised or lowered so the sole's lowest point stays where it was."""
+        q, v = np.array(base.qpos, float), np.array(base.qvel, float)
+        self.sim.reset(q.copy(), v)
+        z0 = self.sim.physics.data.site_xpos[self._soles, 2].min()
+        q[2:4], v[:4] = e[:2], e[2:]
+        self.sim.reset(q, v)
+        q[1] -= self.sim.physics.data.site_xpos[self._soles, 2].min() - z0
+        self.sim.reset(q, v)
+
+    def one_hop(self, base: FigureState, e: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
+        """(next landing's e, mean COM speed of the hop, m/s) from ``e`` with action ``p``."""
+        self.place(base, e)
+        start = self.sim.physics.state()
+        a = action(p)
+        ep = self.sim.run(lambda landing, k: a if k < 1 else None)
+        if not ep.landings:
+            raise ArithmeticError("fell within the hop")
+        s = ep.landings[0].state
+        return landing_vector(s), (s.com_x - start.com_x) / (s.time - start.time)
+
+    def linearise(self, base: FigureState, e0: np.ndarray, p0: np.ndarray):
+        """(A, B, K) of the one-hop map at (e0, p0), by central differences."""
+
+        def column(de: np.ndarray, dp: np.ndarray, h: float) -> np.ndarray:
+            plus = self.one_hop(base, e0 + de, p0 + dp)[0]
+            minus = self.one_hop(base, e0 - de, p0 - dp)[0]
+            return (plus - minus) / (2 * h)
+
+        zero_e, zero_p = np.zeros(6), np.zeros(8)
+        A = np.column_stack([column(d, zero_p, d.max()) for d in np.diag(STATE_STEP)])
+        B = np.column_stack([column(zero_e, d, d.max()) for d in np.diag(PARAM_STEP)])
+        Q, R = np.diag(STATE_SCALE**-2.0), np.diag(PARAM_SCALE**-2.0)
+        X = sla.solve_discrete_are(A, B, Q, R)
+        K = np.linalg.solve(R + B.T @ X @ B, B.T @ X @ A)
+        return A, B, K
+
+    def solve(
+        self, base: FigureState, e: np.ndarray, p: np.ndarray, v: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """A fixed point (e, p) at speed ``v`` near the guess (e, p): damped Gauss-Newton on
+        e' − e = 0 and speed − v = 0, the unknowns in their LQR scales. None: none found."""
+        scale = np.concatenate([STATE_SCALE, PARAM_SCALE])
+        step = np.concatenate([STATE_STEP, PARAM_STEP])
+        p_ref = p.copy()
+
+        def residual(x: np.ndarray) -> np.ndarray | None:
+            try:
+                e1, speed = self.one_hop(base, x[:6], x[6:])
+            except ArithmeticError:
+                return None
+            return np.concatenate(
+                [(e1 - x[:6]) / STATE_SCALE, [(speed - v) / SPEED_SCALE],
+                 PARAM_PULL * (x[6:] - p_ref) / PARAM_SCALE]
+            )  # fmt: skip
+
+        x = np.concatenate([e, p])
+        r = residual(x)
+        if r is None:
+            return None
+        for _ in range(SOLVE_ITERATIONS):
+            columns = []
+            for i in range(len(x)):
+                d = np.zeros_like(x)
+                d[i] = step[i]
+                rp, rm = residual(x + d), residual(x - d)
+                if rp is None or rm is None:
+                    return None
+                columns.append((rp - rm) / (2 * step[i]) * scale[i])
+            J = np.column_stack(columns)
+            best = None
+            for mu in (0.0, 0.03, 0.1, 0.3, 1.0, 3.0):  # Levenberg-Marquardt dampings tried
+                n = J.shape[1]
+                Ja = np.vstack([J, math.sqrt(mu) * np.eye(n)])
+                ra = np.concatenate([r, np.zeros(n)])
+                dz = -np.linalg.lstsq(Ja, ra, rcond=1e-6)[0]
+                dz *= min(1.0, 2.0 / np.abs(dz).max())  # at most two scales a step
+                xn = x + dz * scale
+                rn = residual(xn)
+                if rn is not None and (best is None or rn @ rn < best[1] @ best[1]):
+                    best = (xn, rn)
+            if best is None or best[1] @ best[1] >= r @ r:
+                break
+            x, r = best
+            if np.abs(r[:6] * STATE_SCALE).max() < 1e-3 and abs(r[6] * SPEED_SCALE) < 5e-3:
+                break
+        if np.abs(r[:6] * STATE_SCALE).max() > FIXED_POINT_TOLERANCE:
+            return None
+        return x[:6], x[6:]
+
+
+def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
+    """The gait library of a run's hop model (a ChainModel of speed), up to ``top`` m/s."""
+    finder = GaitFinder(sim, hop)
+    lo, hi = hop.verified
+    found: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    last = None  # (base, e, p) of the fastest learned gait
+    for v in np.round(np.arange(math.ceil(lo / GRID) * GRID, hi + 1e-9, GRID), 2):
+        base = finder.steady(float(v))
+        if base is None:
+            continue
+        e0, p0 = landing_vector(base), params(hop.action_for(float(v)))
+        try:
+            if np.abs(finder.one_hop(base, e0, p0)[0] - e0).max() > FIXED_POINT_TOLERANCE:
+                continue  # settled into a cycle of two or more hops, not one
+            *_, K = finder.linearise(base, e0, p0)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+            continue  # no landing, or no stabilising gain: not a gait to hold
+        found[float(v)] = (e0, p0, K)
+        last = (base, e0, p0, float(v))
+    if last is None:
+        raise ValueError("the hop model has no gait that settles within its verified range")
+    learned_top = last[3]
+    base, e, p, v = last
+    previous = None
+    while v + GRID <= top + 1e-9:
+        v = round(v + GRID, 2)
+        # a secant guess from the last two gaits, else the last one
+        guess = np.concatenate([e, p])
+        if previous is not None:
+            guess = 2 * guess - previous
+        got = finder.solve(base, guess[:6], guess[6:], v)
+        if got is None and previous is not None:
+            got = finder.solve(base, e, p, v)
+        if got is None:
+            break
+        try:
+            *_, K = finder.linearise(base, *got)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+            break
+        previous = np.concatenate([e, p])
+        e, p = got
+        found[v] = (e, p, K)
+    speeds = sorted(found)
+    return GaitLibrary(
+        speeds,
+        [found[s][0].tolist() for s in speeds],
+        [found[s][1].tolist() for s in speeds],
+        [found[s][2].tolist() for s in speeds],
+        learned_top,
+    )

@@ -1,0 +1,84 @@
+"""The gait library (fixed points of the one-hop map, LQR gains) and the recovery built on it,
+on the real MuJoCo and a small learned hop model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acrocur import gaits, recovery, skill_model
+from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.runner import make_runner
+from acrocur.simulator import Simulator
+from acrocur.skills import make_skill
+
+
+@pytest.fixture(scope="module")
+def library(c1, learned_run):
+    hop = skill_model.load(learned_run, "hop")
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+    return hop, gaits.build(sim, hop, top=hop.verified[1] + 0.3)
+
+
+def test_every_gait_returns_to_its_own_landing_at_its_speed(c1, library):
+    hop, lib = library
+    lo, hi = hop.verified
+    assert lib.speeds == sorted(lib.speeds) and len(lib.speeds) >= 3
+    assert lo - 0.1 <= lib.speeds[0] and lib.learned_top <= hi + 1e-9
+    assert lib.speeds[-1] > lib.learned_top, "the continuation found no faster gait"
+    finder = gaits.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop)
+    base = finder.steady(lib.learned_top)
+    for i, v in enumerate(lib.speeds):
+        if v <= lib.learned_top:
+            continue  # (a learned gait's fixed point is measured from its own steady landing)
+        e, p = np.array(lib.e[i]), np.array(lib.p[i])
+        e1, speed = finder.one_hop(base, e, p)
+        assert np.abs(e1 - e).max() <= gaits.FIXED_POINT_TOLERANCE
+        assert speed == pytest.approx(v, abs=0.02)
+
+
+def test_the_feedback_holds_the_fastest_gait_from_a_perturbed_landing(c1, library):
+    hop, lib = library
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+    finder = gaits.GaitFinder(sim, hop)
+    i = len(lib.speeds) - 1
+    rng = np.random.default_rng(0)
+    stood = []
+    for _ in range(3):
+        finder.place(
+            finder.steady(lib.learned_top),
+            np.array(lib.e[i]) + rng.normal(size=6) * gaits.STATE_SCALE * 0.2,
+        )
+        start = sim.physics.state()
+        ep = sim.run(lambda L, k, s=start: lib.hop(i, L.state if L else s) if k < 20 else None)
+        stood.append(len(ep.landings))
+    assert stood == [20, 20, 20]
+
+
+def test_a_ramp_moves_one_step_at_a_time_and_the_library_round_trips(library):
+    _, lib = library
+    top = len(lib.speeds) - 1
+    assert lib.step_toward(top, 0.0, 0.1) == top - 1
+    assert lib.step_toward(0, lib.speeds[0], 0.1) == 0
+    assert gaits.GaitLibrary.from_dict(lib.to_dict()).to_dict() == lib.to_dict()
+    p = np.array(lib.p[0])
+    np.testing.assert_allclose(gaits.params(gaits.action(p)), p)
+
+
+def test_recovery_scores_are_the_same_on_the_workers_as_in_this_process(c1, library):
+    """The fit's evaluations go through ``Runner.map``: where they run changes nothing."""
+    hop, lib = library
+    space = make_skill("hop", c1).space
+    moves = [space.from_unit(np.full(space.dim, 0.5))] * recovery.TRANSITIONS
+    model = recovery.RecoveryModel(moves, lib, 1.0)
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+    finder = gaits.GaitFinder(sim, hop)
+    landings = [finder.steady(v) for v in (lib.speeds[0], lib.learned_top)]
+    items = [(model.to_dict(), s) for s in landings]
+    serial = make_runner(c1, DEFAULT_TIMESTEP, 1).map(recovery._held_out, items)
+    pool = make_runner(c1, DEFAULT_TIMESTEP, 2)
+    try:
+        assert pool.map(recovery._held_out, items) == serial
+    finally:
+        pool.close()
+    assert all(0 <= h <= recovery.FIT_HOPS + 1 for h in serial)
