@@ -89,8 +89,9 @@ class FromHop(Skill):
         # As the flip's: how far from a full turn, then how many recovery hops landed; a
         # motion that goes backwards is no start for one that goes forwards.
         # The turn's error is not capped: on a ladder's new rung the action first thrown mostly
-        # turns the figure barely at all (C1: 900 trials at 0.5 m/s turned 0.02-0.24 rad), and a
-        # cap at π made all of them score alike, leaving CMA-ES nothing to follow.
+        # turns the figure barely at all (C1: 900 trials from 0.46-0.55 m/s hops turned less
+        # than 0.7 rad), and a cap at π made them all score alike, leaving CMA-ES nothing to
+        # follow.
         a = outcome.achieved
         landed = outcome.n_landings
         error = min(2 * math.pi, abs(abs(a.get("turn", 0.0)) - 2 * math.pi))
