@@ -11,14 +11,12 @@ and hip rates; rad, m/s, rad/s) and p the hop action's 8 parameters (the two tim
 durations, every piece's target angle and log-stiffness; s, rad, log N·m/rad). The discrete LQR
 gain K of (A, B) gives the hop that pulls a landing back toward the gait: p = p* − K (e − e*).
 
-The library has one gait every ``GRID`` m/s over the hop model's verified range: the model's
-own gaits where they are periodic (hopped from rest until they settle), and in the gaps above
-the fastest of them fixed points solved by continuation (the gait at v + GRID from the one at
-v). Periodic gaits exist beyond the range too (to 3 m/s on C1, where flips land), but the
-library stops at its top: on C1 (seed 1), with gaits to 3.0 m/s the recovery fitted on them
-held 11 of 120 flip landings for 40 hops and 62 for 5; with gaits to the range's 1.9 m/s,
-22-34 and 72-113 (three fits), as the catch no longer picks a fast gait it cannot hold.
-``docs/decisions.md``, "Recovery", has the numbers.
+The library has one gait every ``GRID`` m/s: the hop model's own gaits over its verified
+range (hopped from rest until they settle), and faster ones found by continuation from the
+fastest of those (a fixed point solved at v + GRID from the one at v) up to ``FAST_TOP``: a
+flip lands at 2.5–3 m/s, faster than any hop the hop skill learns. Measured on C1 (seed 1):
+the learned gaits' largest |eigenvalue| is 0.50–0.87 open loop, the fast ones' below 1 with
+the LQR; ``docs/decisions.md``, "Recovery", has the numbers.
 """
 
 from __future__ import annotations
@@ -37,6 +35,7 @@ from acrocur.physics import FigureState
 from acrocur.simulator import Simulator
 
 GRID = 0.1  # m/s between the library's gaits
+FAST_TOP = 3.0  # m/s: the continuation stops here
 SETTLE_HOPS = 30  # hops from rest after which a learned gait's landing is its fixed point
 # Finite-difference steps. Not smaller: a landing falls on a whole physics step, so the map
 # jumps by about 0.01 m/s and 0.01-0.1 rad/s when the landing moves by one, and steps half these
@@ -238,12 +237,10 @@ class GaitFinder:
         return x[:6], x[6:]
 
 
-def build(sim: Simulator, hop, *, top: float | None = None) -> GaitLibrary:
-    """The gait library of a run's hop model (a ChainModel of speed), up to ``top`` m/s (the
-    top of its verified range by default)."""
+def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
+    """The gait library of a run's hop model (a ChainModel of speed), up to ``top`` m/s."""
     finder = GaitFinder(sim, hop)
     lo, hi = hop.verified
-    top = hi if top is None else top
     found: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     last = None  # (base, e, p) of the fastest learned gait
     for v in np.round(np.arange(math.ceil(lo / GRID) * GRID, hi + 1e-9, GRID), 2):
