@@ -8,8 +8,9 @@ Two forms:
 - the **fitted recovery** (:class:`RecoveryModel`), learned from the landing states in the log
   before each later skill (:func:`fit`). A flip lands at 2.5–3 m/s with the hip bent far
   forward and the figure still turning, far from the landing of any hop gait, and no one hop
-  speed recovers most such landings (the paper's R, fitted from these landings, recovered 12 of
-  150 on C1 for five hops). So R is a short controller instead:
+  speed recovers most such landings (an R of that kind, the best of 10 hop speeds by the
+  landing's 5 nearest fitted states, recovered 12 of 150 flip landings on C1 for five hops). So
+  R is a short controller instead:
 
   1. ``TRANSITIONS`` fixed transition hops, learned by CMA-ES over a sample of the log's
      landing states to maximise the hops stood after them;
@@ -34,6 +35,7 @@ from acrocur import gaits
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
 from acrocur.gaits import GaitLibrary
+from acrocur.phases import cmaes
 from acrocur.physics import FigureState
 from acrocur.skill_model import ChainModel
 
@@ -168,8 +170,6 @@ def fit(
     the rest. The search starts at ``start`` (an earlier fit's transitions) or else at the
     library's fastest gait's action, hopped twice. ``runner`` evaluates the candidates
     (``runner.map``)."""
-    from acrocur.phases import cmaes
-
     picked = list(landings)
     if len(picked) > 2 * FIT_STATES:
         picked = [picked[i] for i in np.linspace(0, len(picked) - 1, 2 * FIT_STATES).astype(int)]

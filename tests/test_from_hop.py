@@ -325,6 +325,12 @@ def test_hop_flip_recovers_with_a_recovery_fitted_from_the_flips_landing_states(
     (landing,) = [L for L in read_trial(run, r.trial_ids[1])[1].landings if L.index == 1]
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
     assert recovery.hops_stood(sim, r, landing.state) == r.held_out[0]
+    # a success's R(s) is the speed of the gait its recovery caught
+    caught = _rows(
+        run,
+        "SELECT measures['recovery_speed'] FROM experiences WHERE skill = 'hop-flip' AND success",
+    )
+    assert caught and all(v in library.speeds for (v,) in caught)
 
 
 def test_a_ramp_repeats_until_its_gait_is_at_the_next_skills_speed(c1, hop_flip_skill_run):

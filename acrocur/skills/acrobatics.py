@@ -34,7 +34,7 @@ from acrocur.trial import TrialOutcome, TrialSpec
 CHAIN_LENGTH = 5  # skills per chain (spec §9: random chains of 5 skills)
 CHAINED = ("flip", "hop-flip", "hop-roll")
 RAMP_HOPS = 3  # hops between one skill's recovery and the next one's hops at αv
-RAMP_MOST = 60  # hops the last of them may take to reach αv: 3 m/s down to 0.1 at 0.1 a 2 hops
+RAMP_MOST = 60  # hops the last may take to reach αv: 3 m/s to 0.1 m/s, 0.1 m/s every 2 hops
 ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from their start
 
 

@@ -42,7 +42,7 @@ class Stage:
     body_contact: bool = False  # the body may touch the ground (a roll)
     from_start: bool = False  # a skill's length counts from its start, not its take-off
     share: float = 1.0  # how far a ramp hop has come from R to ``speed``
-    repeats: int = 1
+    repeats: int = 1  # a ramp's hops at most, with a fitted recovery
     # the R a skill's recovery hops use, fitted where the skill was learned with one; None: the
     # rule (the flip)
     recovery: RecoveryModel | None = None
@@ -155,7 +155,8 @@ class Sequence:
             action = self._recovering.next(state, toward=stage.speed)
             self.held[-1] = self._recovering.speed
             skill_stage = max((j for j in self._start if j < i), default=None)
-            if skill_stage is not None and skill_stage not in self._caught:
+            caught = self._recovering.gait is not None
+            if skill_stage is not None and caught and skill_stage not in self._caught:
                 self._caught[skill_stage] = self._recovering.speed
             return action
         if stage.kind == "ramp":
