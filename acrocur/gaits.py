@@ -13,8 +13,9 @@ gain K of (A, B) gives the hop that pulls a landing back toward the gait: p = p*
 
 The library has one gait every ``GRID`` m/s: the hop model's own gaits over its verified
 range (hopped from rest until they settle), and faster ones found by continuation from the
-fastest of those (a fixed point solved at v + GRID from the one at v) up to ``FAST_TOP``: a
-flip lands at 2.5–3 m/s, faster than any hop the hop skill learns. Measured on C1 (seed 1):
+fastest of those (a fixed point solved at v + GRID from the one at v, the step halved where
+that fails) up to ``FAST_TOP``: a flip lands at 2.5–3 m/s, faster than any hop the hop skill
+learns. Measured on C1 (seed 1):
 the learned gaits' largest |eigenvalue| is 0.50–0.87 open loop, the fast ones' below 1 with
 the LQR; ``docs/decisions.md``, "Recovery", has the numbers.
 """
@@ -35,6 +36,7 @@ from acrocur.physics import FigureState
 from acrocur.simulator import Simulator
 
 GRID = 0.1  # m/s between the library's gaits
+MIN_STEP = GRID / 4  # m/s: the continuation's smallest step before it gives up
 FAST_TOP = 3.0  # m/s: the continuation stops here
 SETTLE_HOPS = 30  # hops from rest after which a learned gait's landing is its fixed point
 # Finite-difference steps. Not smaller: a landing falls on a whole physics step, so the map
@@ -260,25 +262,33 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
         raise ValueError("the hop model has no gait that settles within its verified range")
     learned_top = last[3]
     base, e, p, v = last
-    previous = None
-    while v + GRID <= top + 1e-9:
-        v = round(v + GRID, 2)
-        # a secant guess from the last two gaits, else the last one
-        guess = np.concatenate([e, p])
-        if previous is not None:
-            guess = 2 * guess - previous
-        got = finder.solve(base, guess[:6], guess[6:], v)
-        if got is None and previous is not None:
-            got = finder.solve(base, e, p, v)
-        if got is None:
-            break
-        try:
-            *_, K = finder.linearise(base, *got)
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
-            break
-        previous = np.concatenate([e, p])
+    previous: tuple[np.ndarray, float] | None = None  # the gait before (x, the step to here)
+    step = GRID
+    while v + step <= top + 1e-9:
+        target = round(v + step, 4)
+        # a secant guess from the last two gaits where they were a step like this apart
+        x = np.concatenate([e, p])
+        guess = 2 * x - previous[0] if previous is not None and previous[1] == step else x
+        got = finder.solve(base, guess[:6], guess[6:], target)
+        if got is None and guess is not x:
+            got = finder.solve(base, e, p, target)
+        K = None
+        if got is not None:
+            try:
+                *_, K = finder.linearise(base, *got)
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+                K = None
+        if K is None:
+            # a step too far: a smaller one (C1, seed 2: 1.8 -> 1.9 m/s fails, 1.85 solves)
+            step /= 2
+            if step < MIN_STEP - 1e-12:
+                break
+            continue
+        previous = (x, step)
         e, p = got
+        v = target
         found[v] = (e, p, K)
+        step = min(GRID, 2 * step)
     speeds = sorted(found)
     return GaitLibrary(
         speeds,
