@@ -244,7 +244,7 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
     finder = GaitFinder(sim, hop)
     lo, hi = hop.verified
     found: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    last = None  # (base, e, p) of the fastest learned gait
+    last = None  # (base, e, p, v) of the fastest learned gait
     for v in np.round(np.arange(math.ceil(lo / GRID) * GRID, hi + 1e-9, GRID), 2):
         base = finder.steady(float(v))
         if base is None:
