@@ -9,6 +9,7 @@ import csv
 import errno
 import io
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -67,7 +68,19 @@ def _fix_for(code: int | None) -> str:
 
 
 def _emit_json(doc) -> None:
-    click.echo(json.dumps(doc, indent=1, allow_nan=False, default=_jsonable))
+    click.echo(json.dumps(_finite(doc), indent=1, allow_nan=False, default=_jsonable))
+
+
+def _finite(x):
+    """JSON has no NaN: a measure that is NaN (R(s) of a recovery that fell before it caught a
+    gait) is written as null, in replays, SQL rows and every other document."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    return x
 
 
 def _jsonable(x):

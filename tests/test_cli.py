@@ -107,6 +107,17 @@ def test_sql_in_every_format(runner, learned_run, fmt):
         assert "generalize" in result.stdout
 
 
+def test_json_writes_a_nan_as_null(runner, learned_run):
+    """A NaN measure (R(s) of a recovery that fell before its catch) stays valid JSON."""
+    result = runner.invoke(
+        cli,
+        ["sql", str(learned_run), "SELECT 'nan'::DOUBLE AS x, [1.5, 'nan'::DOUBLE] AS xs"]
+        + ["--format", "json"],
+    )
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout) == [{"x": None, "xs": [1.5, None]}]
+
+
 def test_sql_on_the_landing_states(runner, learned_run):
     result = runner.invoke(
         cli,
