@@ -37,7 +37,7 @@ from acrocur.action_space import ActionSpace
 from acrocur.gaits import GaitLibrary
 from acrocur.phases import cmaes
 from acrocur.physics import FigureState
-from acrocur.skill_model import ChainModel
+from acrocur.skill_model import ChainModel, ModelError
 
 RECOVERY_HOPS = 5  # hops after the skill's landing (spec §5)
 TRANSITIONS = 2  # fixed hops between a fast landing and the catch
@@ -94,6 +94,12 @@ class RecoveryModel:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RecoveryModel:
+        if "transitions" not in d and "speeds" in d:
+            raise ModelError(
+                "this run's recovery is the earlier kind (one hop speed per landing, from "
+                "acrocur before the transition hops and gaits); its trials cannot be run by "
+                "this version: learn a new run"
+            )
         return cls(
             [Action.from_list(a) for a in d["transitions"]],
             GaitLibrary.from_dict(d["gaits"]),

@@ -82,3 +82,12 @@ def test_recovery_scores_are_the_same_on_the_workers_as_in_this_process(c1, libr
     finally:
         pool.close()
     assert all(0 <= h <= recovery.FIT_HOPS + 1 for h in serial)
+
+
+def test_a_recovery_of_the_earlier_kind_is_refused_by_name():
+    """A run learned before the transition hops keeps R as hop speeds per landing state."""
+    from acrocur.skill_model import ModelError, model_from_dict
+
+    old = {"kind": "recovery", "skill": "recovery", "speeds": [0.5], "states": [], "hops": []}
+    with pytest.raises(ModelError, match="earlier kind"):
+        model_from_dict({**old, "trial_ids": []})
