@@ -242,8 +242,8 @@ class Curriculum:
         path = recovery_path(self.run_dir, skill.name)
         if path.is_file():
             return
-        library = self.gait_library()
         hop = skill_model.load(self.run_dir, "hop")
+        library = self.gait_library(hop)
         lo, hi = hop.verified
         # the search starts from the last recovery fitted before this one, if any
         earlier = [recovery_path(self.run_dir, n) for n in self.plan[:index]]
@@ -267,12 +267,11 @@ class Curriculum:
         )
         skill_model.save(self.run_dir, model, name=path.stem)
 
-    def gait_library(self) -> gaits.GaitLibrary:
-        """The hop model's gaits with their feedback gains, built on first use."""
+    def gait_library(self, hop: skill_model.ChainModel) -> gaits.GaitLibrary:
+        """The gaits of the run's ``hop`` model with their feedback gains, built on first use."""
         path = skill_model.model_path(self.run_dir, GAITS)
         if path.is_file():
             return gaits.GaitLibrary.from_dict(json.loads(path.read_text()))
-        hop = skill_model.load(self.run_dir, "hop")
         library = gaits.build(Simulator(self.morph, timestep=self.log.timestep), hop)
         write_text(path, json.dumps(library.to_dict(), indent=1) + "\n")
         return library

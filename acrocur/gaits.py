@@ -147,6 +147,15 @@ class GaitFinder:
         ep = self.sim.run(lambda landing, k: a if k < SETTLE_HOPS else None)
         return ep.landings[-1].state if ep.completed else None
 
+    def learned(self, v: float) -> tuple[FigureState, np.ndarray, np.ndarray, float] | None:
+        """The hop model's gait at ``v`` m/s: (its steady landing, e there, p, the largest
+        |e' − e| one more hop leaves); None where it does not hop ``SETTLE_HOPS`` hops."""
+        base = self.steady(v)
+        if base is None:
+            return None
+        e0, p0 = landing_vector(base), params(self.hop.action_for(v))
+        return base, e0, p0, float(np.abs(self.one_hop(base, e0, p0)[0] - e0).max())
+
     def place(self, base: FigureState, e: np.ndarray) -> None:
         """Set the simulator to landing state ``base`` with its pitch, hip and rates set to
         ``e``, raised or lowered so the sole's lowest point stays where it was."""
@@ -246,12 +255,12 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
     found: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     last = None  # (base, e, p, v) of the fastest learned gait
     for v in np.round(np.arange(math.ceil(lo / GRID) * GRID, hi + 1e-9, GRID), 2):
-        base = finder.steady(float(v))
-        if base is None:
-            continue
-        e0, p0 = landing_vector(base), params(hop.action_for(float(v)))
         try:
-            if np.abs(finder.one_hop(base, e0, p0)[0] - e0).max() > FIXED_POINT_TOLERANCE:
+            got = finder.learned(float(v))
+            if got is None:
+                continue
+            base, e0, p0, residual = got
+            if residual > FIXED_POINT_TOLERANCE:
                 continue  # settled into a cycle of two or more hops, not one
             *_, K = finder.linearise(base, e0, p0)
         except (ArithmeticError, ValueError, np.linalg.LinAlgError):

@@ -31,7 +31,7 @@ import numpy as np
 
 from acrocur import learning, skill_model
 from acrocur.experience_log import as_dicts, connect, landing_state
-from acrocur.gaits import SETTLE_HOPS, GaitFinder, action, landing_vector, params
+from acrocur.gaits import SETTLE_HOPS, GaitFinder, action, landing_vector
 from acrocur.simulator import Simulator
 
 
@@ -43,11 +43,10 @@ class Gaits(GaitFinder):
         self.lqr: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def linearise_gait(self, v: float):
-        base = self.steady(v)
-        if base is None:
+        got = self.learned(v)
+        if got is None:
             return None
-        e0, p0 = landing_vector(base), params(self.hop.action_for(v))
-        residual = np.abs(self.one_hop(base, e0, p0)[0] - e0).max()
+        base, e0, p0, residual = got
         A, B, K = self.linearise(base, e0, p0)
         self.lqr[v] = (e0, p0, K)
         return residual, A, B, K
