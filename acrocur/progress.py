@@ -1,4 +1,8 @@
-"""Progress of long work on a terminal: trials, successes, rate, time left; silent in a pipe."""
+"""Progress of long work: trials, successes, rate, time left.
+
+On a terminal one line rewritten in place; in a file or pipe (an overnight run's log) a line of
+its own at each new skill or phase, every ``LINE_EVERY`` seconds, and at the end.
+"""
 
 from __future__ import annotations
 
@@ -6,12 +10,16 @@ import sys
 import time
 from typing import TextIO
 
+LINE_EVERY = 30.0  # s between progress lines in a file or pipe
+
 
 class Progress:
     def __init__(self, total: int, *, stream: TextIO | None = None, enabled: bool | None = None):
         self.total = total
         self.stream = stream or sys.stderr
-        self.enabled = self.stream.isatty() if enabled is None else enabled
+        self.enabled = True if enabled is None else enabled
+        self.terminal = self.stream.isatty()
+        self._stage: tuple[str, str] | None = None  # the skill and phase last shown
         self.start = time.monotonic()
         self.done = 0
         self._last = 0.0
@@ -22,15 +30,21 @@ class Progress:
             self._first = done
         self.done = done
         now = time.monotonic()
-        if not self.enabled or (now - self._last < 0.2 and done < self.total):
+        if not self.enabled:
             return
-        self._last = now
+        # a phase's first word: "recovery 3/40" is the recovery fit's third generation
+        new_stage = (skill, phase.split()[0]) != self._stage
+        every = 0.2 if self.terminal else LINE_EVERY
+        if not new_stage and now - self._last < every and done < self.total:
+            return
+        self._last, self._stage = now, (skill, phase.split()[0])
         rate = self.rate
         left = (self.total - done) / rate if rate > 0 else float("nan")
-        self.stream.write(
-            f"\r{skill:<10} {phase:<10} {done:>7}/{self.total} trials  {successes:>7} ok  "
-            f"{rate:6.1f} trials/s  {_clock(left)} left "
+        line = (
+            f"{skill:<10} {phase:<10} {done:>7}/{self.total} trials  {successes:>7} ok  "
+            f"{rate:6.1f} trials/s  {_clock(left)} left"
         )
+        self.stream.write(f"\r{line} " if self.terminal else f"{line}\n")
         self.stream.flush()
 
     @property
@@ -44,7 +58,7 @@ class Progress:
         return fresh / self.elapsed if self.elapsed > 0 else 0.0
 
     def close(self) -> None:
-        if self.enabled:
+        if self.enabled and self.terminal:
             self.stream.write("\n")
             self.stream.flush()
 

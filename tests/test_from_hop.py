@@ -366,3 +366,23 @@ def test_a_ramp_repeats_until_its_gait_is_at_the_next_skills_speed(c1, hop_flip_
     steps = round((fast - lib.speeds[lib.index(slow)]) / recovery.RAMP_STEP)
     assert ramp_end == steps * recovery.RAMP_DWELL  # two hops a step of 0.1 m/s
     assert all(h != h for h in seq.held[ramp_end + 1 :])  # the hops at the speed: open loop
+
+
+def test_points_spread_thin_still_get_a_validation_box_where_they_are_dense(c1):
+    """A dense block of successes among far outliers: no box of the span is 97 % covered, and
+    the validation trials are asked in a box around the block, not over the whole span."""
+    from acrocur.phases.generalize_nearest import Candidate, GeneralizeNearest
+
+    action = Action((Piece(0.1, 0.2, 50.0), Piece(0.0, 0.5, 40.0)))
+    rng = np.random.default_rng(3)
+    block = rng.uniform([0.6, 1.4, 1.50], [1.4, 2.2, 1.62], size=(3000, 3))
+    outliers = rng.uniform([0.0, -2.0, 1.0], [3.0, 4.0, 2.5], size=(40, 3))
+    candidates = [
+        Candidate(i, action, tuple(float(v) for v in x), 0.0)
+        for i, x in enumerate(np.vstack([block, outliers]))
+    ]
+    phase = GeneralizeNearest(make_skill("hop-flip", c1), seed=(0,), budget=64, candidates=candidates)
+    box = phase.box
+    assert box["length"][0] > -1.0 and box["length"][1] < 3.0  # not the span's −2…4 m
+    assert box["speed"][0] < 1.4 and box["speed"][1] > 0.6  # it overlaps the block
+    assert box["height"][0] < 1.62 and box["height"][1] > 1.5

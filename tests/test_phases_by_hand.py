@@ -38,14 +38,22 @@ def test_a_broken_run_toml_is_named(tmp_path):
     assert sorted(p.name for p in run.iterdir()) == ["run.toml"]
 
 
-def test_progress_shows_on_a_terminal_and_stays_quiet_in_a_pipe():
-    shown, quiet = io.StringIO(), io.StringIO()
-    on = Progress(100, stream=shown, enabled=True)
-    off = Progress(100, stream=quiet)  # a StringIO is not a terminal
+def test_progress_in_a_pipe_writes_a_line_per_phase_and_at_the_end():
+    piped, quiet = io.StringIO(), io.StringIO()  # a StringIO is not a terminal
+    on = Progress(100, stream=piped)
+    off = Progress(100, stream=quiet, enabled=False)
     for p in (on, off):
-        p("hop", "explore", 50, 20)
-        p("hop", "explore", 100, 40)
+        p("hop", "explore", 10, 2)
+        p("hop", "explore", 20, 5)  # the same phase within LINE_EVERY: no line
+        p("hop", "generalize", 50, 20)
+        p("hop", "generalize", 100, 40)  # the end
         p.close()
-    text = shown.getvalue()
-    assert "100/100 trials" in text and "40 ok" in text and "trials/s" in text and "left" in text
+    lines = piped.getvalue().splitlines()
+    assert [line.split()[:2] for line in lines] == [
+        ["hop", "explore"],
+        ["hop", "generalize"],
+        ["hop", "generalize"],
+    ]
+    assert "100/100 trials" in lines[-1] and "40 ok" in lines[-1] and "trials/s" in lines[-1]
+    assert "\r" not in piped.getvalue()
     assert quiet.getvalue() == ""

@@ -8,8 +8,13 @@
    conditions (:class:`~acrocur.skill_model.NearestModel`).
 2. **The box to verify**, from the points alone: of ``COVER_SAMPLES`` random requests over the
    box the points span, those whose nearest point lies within tolerance in every parameter are
-   covered; the widest box (by volume, in units of the paper's ranges) in which at least
-   ``COVERAGE`` of them are covered is the one the validation trials ask in.
+   covered; the widest box (by volume, in units of the paper's ranges, its edges at quantiles
+   of the covered requests) in which at least ``COVERAGE`` of them are covered is the one the
+   validation trials ask in; where no box is that well covered, the next share of
+   ``COVERAGES`` that gives one. Before, edges were cut at quantiles of all the requests, and
+   successes dense in a small part of a wide span (hop-roll on C1 with a 600 N·m hip: a few
+   far outliers) fell inside one cut: no box qualified, all 900 trials were asked over the
+   whole span, 120 succeeded, and nothing was verified.
 3. **Validate** (the phase's whole budget; the paper spends none here, see docs/decisions.md):
    uniform random requests inside that box. The verified box is the widest inside it in which at
    least ``RELIABILITY`` of them succeeded within tolerance, and the reliability is the success
@@ -34,6 +39,7 @@ THIN = 0.5  # cell of the model's points, in tolerances of each parameter
 ROUND = 64  # validation trials per batch
 RELIABILITY = 0.9  # the bar of spec §9
 COVERAGE = 0.97  # share of a box's requests the points must cover for it to be validated
+COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, where none is met
 COVER_SAMPLES = 4000
 CUTS = 9  # candidate box edges per parameter: quantiles of the requests
 MIN_INSIDE = 20  # requests a box must hold to be judged
@@ -103,10 +109,19 @@ class GeneralizeNearest(Phase):
         for q in requests:
             point = self.model.nearest(dict(zip(self.params, q, strict=True)))
             covered.append(bool((np.abs(np.array(point.values) - q) <= scale).all()))
-        box = _widest_box(
-            requests, np.array(covered), self.params, self.skill.paper_range, COVERAGE
-        )
-        return box or span
+        covered = np.array(covered)
+        if not covered.any():
+            return span
+        # edges where the covered requests are: points dense in a small part of a wide span
+        # would otherwise fall inside one cut of it
+        cuts_from = requests[covered]
+        for share in COVERAGES:
+            box = _widest_box(
+                requests, covered, self.params, self.skill.paper_range, share, cuts_from
+            )
+            if box is not None:
+                return box
+        return span
 
     def ask(self, batch: int) -> list[Draft]:
         rng = self.rng(batch)
@@ -159,15 +174,22 @@ def _inside(x: np.ndarray, box: dict[str, tuple[float, float]], params) -> np.nd
 
 
 def _widest_box(
-    x: np.ndarray, ok: np.ndarray, params, paper: dict, share: float
+    x: np.ndarray,
+    ok: np.ndarray,
+    params,
+    paper: dict,
+    share: float,
+    cuts_from: np.ndarray | None = None,
 ) -> dict[str, tuple[float, float]] | None:
-    """The widest box (volume in units of the paper's ranges), edges at quantiles of ``x``, in
-    which at least ``share`` of the rows of ``x`` inside it are ``ok``; None if there is none."""
+    """The widest box (volume in units of the paper's ranges), edges at quantiles of
+    ``cuts_from`` (default ``x``), in which at least ``share`` of the rows of ``x`` inside it
+    are ``ok``; None if there is none."""
     if len(x) < MIN_INSIDE:
         return None
+    cuts_from = x if cuts_from is None else cuts_from
     per_dim = []  # for each parameter: (edge pairs, inside matrix, normalised widths)
     for i, k in enumerate(params):
-        cuts = np.unique(np.quantile(x[:, i], np.linspace(0, 1, CUTS)))
+        cuts = np.unique(np.quantile(cuts_from[:, i], np.linspace(0, 1, CUTS)))
         pairs = list(itertools.combinations(cuts, 2))
         inside = np.array([(x[:, i] >= a) & (x[:, i] <= b) for a, b in pairs])
         unit = np.ptp(paper[k]) if k in paper else 1.0
