@@ -14,7 +14,11 @@ success of the phase is offered to it. Each batch is made of
   paper's "progressively higher velocities";
 - **mutations** of elites, half drawn from near the edges of the reached range and half from
   anywhere in it, Gaussian in the unit cube with a step drawn from ``SIGMAS``: they widen the
-  range and fill it in with more, and steadier, successes.
+  range and fill it in with more, and steadier, successes. Where the skill has initial
+  conditions, a parent is drawn by its initial-condition cell first (each reached hop speed
+  alike), then among that cell's elites: the ladder leaves a few successes at each fast hop
+  speed and the slow ones hold most cells; drawn by cell alone, a C1 hop-flip explore ran
+  5,200 of its 6,800 trials from hops under 0.2 m/s and 14 from hops of 1.3 m/s.
 """
 
 from __future__ import annotations
@@ -115,9 +119,8 @@ class Explore(Phase):
             for k in range(EMITTERS_PER_DIRECTION)
         ]
         self.ladders = [
-            Ladder(
-                name, direction, (*seed, 100 + i, direction + 1), LADDER_SIGMA * skill.explore_scale
-            )
+            # the ladder's search is wide whatever the skill's explore scale (phases/ladder.py)
+            Ladder(name, direction, (*seed, 100 + i, direction + 1), LADDER_SIGMA)
             for i, name in enumerate(self.init_space)
             for direction in (+1, -1)
         ]
@@ -174,7 +177,7 @@ class Explore(Phase):
         mutations = n - len(xs)
         for _ in range(mutations):
             pool = edges if rng.random() < EDGE_SHARE else cells
-            parent = self.archive[pool[rng.integers(len(pool))]]
+            parent = self.archive[self._draw(pool, rng)]
             sigma = SIGMAS[rng.integers(len(SIGMAS))] * self.skill.explore_scale
             xs.append(parent.x + rng.normal(0.0, sigma, parent.x.shape))
         if mutations:
@@ -184,6 +187,19 @@ class Explore(Phase):
             action, init = self.skill.from_genome(np.clip(x, 0.0, 1.0))
             drafts.append(Draft(action, init=init))
         return drafts
+
+    def _draw(self, pool: list[tuple[int, ...]], rng: np.random.Generator) -> tuple[int, ...]:
+        """A cell of ``pool``: uniform, or where the skill has initial conditions, uniform over
+        their cells first."""
+        init = [d for d, name in enumerate(self.skill.explore_grid) if name in self.init_space]
+        if not init:
+            return pool[rng.integers(len(pool))]
+        groups: dict[tuple[int, ...], list[tuple[int, ...]]] = {}
+        for c in pool:
+            groups.setdefault(tuple(c[d] for d in init), []).append(c)
+        keys = sorted(groups)
+        group = groups[keys[rng.integers(len(keys))]]
+        return group[rng.integers(len(group))]
 
     def _edge_cells(self, cells: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
         """Cells among the ``EDGE_CELLS`` outermost filled ones along some dimension."""

@@ -36,9 +36,9 @@ class Flip(Skill):
     tolerance = {"length": 0.1}  # 10 % of the paper's 1.6–2.6 m
     paper_range = {"length": (1.6, 2.6)}
     needs = ("hop",)
-    # Measured on C1: 9 % of σ = 0.005 mutations of the seed succeed, 0 % of σ = 0.05; over a
-    # 2,000-trial flip (seed 1), scale 1.0 / 0.4 / 0.2 gave verified lengths 2.16–2.45 /
-    # 1.43–2.18 / 1.75–2.10 m.
+    # Measured on C1 with a 200 N·m hip: 9 % of σ = 0.005 mutations of the seed succeed, 0 % of
+    # σ = 0.05; over a 2,000-trial flip (seed 1), scale 1.0 / 0.4 / 0.2 gave verified lengths
+    # 2.16–2.45 / 1.43–2.18 / 1.75–2.10 m.
     explore_scale = 0.4
 
     @property
@@ -48,22 +48,23 @@ class Flip(Skill):
             n_pieces=5,
             duration=(0.08 * self.tau, 2.4 * self.tau),
             theta=(max(lo, -2.5), min(hi, 2.5)),
-            kp=(self._kp(5.0), self._kp(80.0)),
+            kp=(self._kp(5.0), self._kp(160.0)),
         )
 
     def seed_action(self) -> Action:
         """A stiff brief lean, a slow soft fold forward that tips the figure back, a hard swing of
         the body back that throws it up and round, the body thrown forward again to turn the
-        legs under, and a firm hold for the landing: a 1.9 m flip on C1 (made by a short
-        search from rest, see docs/decisions.md)."""
+        legs under, and a firm hold for the landing: a 1.36 m flip on C1 (peak 1.31 m). The
+        first achieve success, on seed 1, from the seed made for a 200 N·m hip by a short
+        search from rest, which turns twice with the 600 N·m hip (see docs/decisions.md)."""
         t, kp = self.tau, self._kp
         return Action(
             (
-                Piece(round(0.1132 * t, 4), 0.0939, round(kp(58.71), 2)),
-                Piece(round(1.4193 * t, 4), 1.7239, round(kp(9.598), 2)),
-                Piece(round(1.4888 * t, 4), -2.4215, round(kp(49.17), 2)),
-                Piece(round(2.3849 * t, 4), 2.1657, round(kp(59.04), 2)),
-                Piece(0.0, 1.1238, round(kp(48.63), 2)),
+                Piece(round(0.1188 * t, 4), -0.2387, round(kp(23.23), 2)),
+                Piece(round(1.5567 * t, 4), 1.9885, round(kp(5.311), 2)),
+                Piece(round(1.6744 * t, 4), -2.3674, round(kp(56.18), 2)),
+                Piece(round(2.1648 * t, 4), 1.5369, round(kp(53.38), 2)),
+                Piece(0.0, 1.0435, round(kp(56.83), 2)),
             )
         )
 

@@ -36,22 +36,22 @@ class HopRoll(FromHop):
             n_pieces=4,
             duration=(0.05 * self.tau, 2.4 * self.tau),
             theta=(max(lo, -2.5), min(hi, 2.5)),
-            kp=(self._kp(5.0), self._kp(80.0)),
+            kp=(self._kp(5.0), self._kp(160.0)),
         )
 
     def seed_action(self) -> Action:
-        """A full stiff fold forward (the body down in front, its top planted just ahead of the
-        foot); a soft pull back past straight, which vaults the leg over the planted body; a very
-        soft fold for the landing; a stiff hold the landing mostly ends before it starts: a
-        forward roll of 0.6–1.1 m from 0.5–1.5 m/s hops on C1 (a short CMA-ES search at several
-        hop speeds, see docs/decisions.md)."""
+        """A stiff fold forward (the body down in front); a soft pull back to about straight,
+        which vaults the leg over the planted body; a very soft fold for the landing; a stiff
+        hold the other way. A forward roll of about 1.0 m (peak 1.24 m) from a 1.0 m/s hop on
+        C1, 0.7–0.9 m from 0.5 and 1.5 m/s (a short CMA-ES search at five hop speeds with
+        C1's 600 N·m hip, see docs/decisions.md)."""
         t, kp = self.tau, self._kp
         return Action(
             (
-                Piece(round(1.4767 * t, 4), 2.5, round(kp(80.0), 2)),
-                Piece(round(2.2797 * t, 4), -0.7014, round(kp(14.91), 2)),
-                Piece(round(2.2967 * t, 4), 2.3291, round(kp(5.0), 2)),
-                Piece(0.0, 0.4385, round(kp(74.8), 2)),
+                Piece(round(0.9321 * t, 4), 2.4896, round(kp(109.2), 2)),
+                Piece(round(2.3342 * t, 4), -0.2958, round(kp(16.02), 2)),
+                Piece(round(2.3551 * t, 4), 1.0482, round(kp(9.214), 2)),
+                Piece(0.0, -0.8405, round(kp(90.09), 2)),
             )
         )
 
