@@ -35,6 +35,7 @@ from acrocur.model import SITE_HEEL, SITE_TOE
 from acrocur.physics import FigureState
 from acrocur.simulator import Simulator
 
+SOLE_SITES = (SITE_HEEL, SITE_TOE)
 GRID = 0.1  # m/s between the library's gaits
 MIN_STEP = GRID / 4  # m/s: the continuation's smallest step before it gives up
 FAST_TOP = 3.0  # m/s: the continuation stops here
@@ -115,6 +116,38 @@ class GaitLibrary:
         e = landing_vector(state)
         return action(self._p[i] - self._K[i] @ (e - self._e[i]))
 
+    def at(self, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(e*, p*, K) of a gait at ``speed`` m/s: linear between the two gaits around it,
+        the library's slowest or fastest beyond them."""
+        s = np.array(self.speeds)
+        v = min(max(speed, s[0]), s[-1])
+        j = int(np.searchsorted(s, v))
+        if j == 0:
+            return self._e[0], self._p[0], self._K[0]
+        w = (v - s[j - 1]) / (s[j] - s[j - 1])
+        return tuple((1 - w) * x[j - 1] + w * x[j] for x in (self._e, self._p, self._K))
+
+    def hop_at(self, speed: float, state: FigureState) -> Action:
+        """The hop that holds landing ``state`` on the gait at ``speed`` m/s (:meth:`at`)."""
+        e, p, K = self.at(speed)
+        return action(p - K @ (landing_vector(state) - e))
+
+    def landing_pose(self, sim: Simulator, speed: float) -> tuple[np.ndarray, np.ndarray]:
+        """(qpos, qvel) of the landing of the gait at ``speed`` m/s: its pitch, hip and rates
+        on the figure at rest, lowered or raised so the sole's lowest point is where it is at
+        rest. A skill from a hop starts here, as if it had been hopping at that speed (five
+        hops from rest at a fast gait's action reach about 0.5 m/s)."""
+        q0, v0 = sim.rest_state()
+        soles = [mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in SOLE_SITES]
+        sim.reset(q0.copy(), v0.copy())
+        z_rest = sim.physics.data.site_xpos[soles, 2].min()
+        e = self.at(speed)[0]
+        q, v = q0.copy(), np.zeros_like(v0)
+        q[2:4], v[:4] = e[:2], e[2:]
+        sim.reset(q, v)
+        q[1] -= sim.physics.data.site_xpos[soles, 2].min() - z_rest
+        return q, v
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "kind": "gaits",
@@ -137,7 +170,7 @@ class GaitFinder:
     def __init__(self, sim: Simulator, hop):
         self.sim, self.hop = sim, hop
         self._soles = [
-            mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in (SITE_HEEL, SITE_TOE)
+            mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in SOLE_SITES
         ]
 
     def steady(self, v: float) -> FigureState | None:

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from acrocur import learning, render, report, skill_model
+from acrocur import replay as replay_mod
+from acrocur.experience_log import connect, read_trial
 from acrocur.skills.base import UNITS, describe
 
 REPO = Path(__file__).resolve().parent.parent
@@ -96,8 +98,43 @@ def main() -> None:
             command = f"acrocur query RUN {skill} {flags} --simulate --strobe {name}"
             lines += [f"![{title}](gallery/{name})", "", f"`{command}`", ""]
             print(f"{name}: {status}")
+        if skill == "hop-flip":
+            lines += _fastest(args.run, morph, pictures, skill)
     (args.out / "gallery.md").write_text("\n".join(lines))
     print(f"wrote {args.out / 'gallery.md'}")
+
+
+def _fastest(run: Path, morph, pictures: Path, skill: str) -> list[str]:
+    """The logged success from the fastest hop, replayed: what explore reached beyond the box."""
+    con = connect(run)
+    try:
+        row = con.execute(
+            "SELECT trial_id FROM experiences WHERE skill = ? AND success "
+            "ORDER BY init_speed DESC, trial_id LIMIT 1",
+            [skill],
+        ).fetchone()
+    finally:
+        con.close()
+    if row is None:
+        return []
+    spec, _, meta = read_trial(run, row[0])
+    out, motion = replay_mod.simulate(morph, meta["timestep"], spec, record=True)
+    a = out.achieved
+    title = (
+        f"{skill}, trial {row[0]}, from a {spec.init['speed']:.2f} m/s hop: "
+        f"length {a['length']:.2f} m, height {a['height']:.2f} m"
+    )
+    name = f"{skill}-fastest-trial-{row[0]}.png"
+    render.strobe(pictures / name, morph, motion, title=title)
+    print(f"{name}: replayed")
+    return [
+        "The success from the fastest hop in the log (explore's ladder; outside the verified box):",
+        "",
+        f"![{title}](gallery/{name})",
+        "",
+        f"`acrocur replay RUN {row[0]} --strobe {name}`",
+        "",
+    ]
 
 
 def _chain(run: Path, morph, pictures: Path, entry: dict, phases: str) -> list[str]:

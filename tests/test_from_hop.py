@@ -71,7 +71,10 @@ def test_hop_flip_starts_from_the_flip_at_the_slowest_hop_and_moves_its_speed(
         run,
         f"SELECT DISTINCT init_speed FROM experiences WHERE batch = {first_batch}",
     )
-    assert tried == [(hop.verified[0],)]  # the achieve phase's first batch: all from slow hops
+    # the achieve phase's first batch: all from the slowest hop, on the slowest gait it has
+    recovery = json.loads((run / "models" / "recovery-hop-flip.json").read_text())
+    slowest = max(hop.verified[0], recovery["gaits"]["speeds"][0])
+    assert tried == [(slowest,)]
     ((n_first,),) = _rows(run, f"SELECT count(*) FROM experiences WHERE batch = {first_batch}")
     assert n_first == len(flip.anchors)  # every flip anchor is tried
     ((lo, hi),) = _rows(
@@ -381,8 +384,23 @@ def test_points_spread_thin_still_get_a_validation_box_where_they_are_dense(c1):
         Candidate(i, action, tuple(float(v) for v in x), 0.0)
         for i, x in enumerate(np.vstack([block, outliers]))
     ]
-    phase = GeneralizeNearest(make_skill("hop-flip", c1), seed=(0,), budget=64, candidates=candidates)
+    phase = GeneralizeNearest(
+        make_skill("hop-flip", c1), seed=(0,), budget=64, candidates=candidates
+    )
     box = phase.box
     assert box["length"][0] > -1.0 and box["length"][1] < 3.0  # not the span's −2…4 m
     assert box["speed"][0] < 1.4 and box["speed"][1] > 0.6  # it overlaps the block
     assert box["height"][0] < 1.62 and box["height"][1] > 1.5
+
+
+def test_the_hops_before_a_hop_flip_are_hops_at_its_speed(hop_flip_skill_run):
+    """The five hops start on the gait at αv, from its landing, and hold it: the COM speed
+    over them is the speed asked (from rest, five hops reached about 0.5 m/s whatever αv)."""
+    rows = _rows(
+        hop_flip_skill_run,
+        "SELECT init_speed, measures['approach_speed'] FROM experiences "
+        f"WHERE skill = 'hop-flip' AND landings >= {PRE_HOPS}",
+    )
+    assert len(rows) > 100
+    errors = np.array([abs(approach - asked) for asked, approach in rows])
+    assert np.median(errors) < 0.05 and errors.max() < 0.1

@@ -106,7 +106,8 @@ class Acrobatics(Skill):
                 speed = link["init"]["speed"]
                 if i > 0:  # from the recovery hops' speed to this skill's, a step at a time
                     stages += Sequence.ramp(speed, RAMP_HOPS, before=label, most=RAMP_MOST)
-                stages += Sequence.hops(speed, PRE_HOPS, before=label)
+                # as it was learned: on the gait at αv where a fitted recovery brings a library
+                stages += Sequence.hops(speed, PRE_HOPS, before=label, on_gait=fallback is not None)
             stages.append(
                 Stage(
                     "skill",
@@ -124,8 +125,14 @@ class Acrobatics(Skill):
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
         chain = json.loads(spec.chain)
         recoveries = {n: self.recovery_of(spec, n) for n in self.recovery_skills}
-        seq = Sequence(self.stages(chain, recoveries), self.model_of(spec, "hop"))
-        sim.reset(*sim.rest_state())
+        fitted = next((r for r in recoveries.values() if r is not None), None)
+        gaits = fitted.gaits if fitted is not None else None
+        seq = Sequence(self.stages(chain, recoveries), self.model_of(spec, "hop"), gaits=gaits)
+        first = chain[0]
+        if gaits is not None and first["skill"] != "flip":  # its hops start on their gait
+            sim.reset(*gaits.landing_pose(sim, first["init"]["speed"]))
+        else:
+            sim.reset(*sim.rest_state())
         ep = seq.run(sim)
         results = seq.skill_results(ep)
         achieved: dict[str, float] = {"skills": float(len(chain))}

@@ -1,6 +1,13 @@
 """Skills done from a hop (hop-flip, hop-roll): ``PRE_HOPS`` hops at the speed αv, the skill's
 action at the next landing, then ``RECOVERY_HOPS`` recovery hops (spec §5).
 
+The hops at αv are hops on the gait at αv from the run's gait library (``gaits.py``, carried
+in the skill's fitted recovery), each corrected by the gait's feedback, from that gait's own
+landing: the figure is hopping at αv when the skill's action starts. (From rest, five hops at
+the hop model's action for αv reach about 0.5 m/s whatever αv: on C1, hop-flips "from 2 m/s
+hops" had come from 0.33 m/s.) Without a fitted recovery (a skill learned by hand alone), the
+hops are the hop model's, from rest.
+
 The initial-condition parameter is the hop speed αv (I), asked of the run's hop model; the task
 parameters are the skill's length αl and height αh (T, see ``skills/sequence.py``). A trial
 succeeds when every hop before lands on the foot, the skill turns the figure by one full turn
@@ -42,8 +49,14 @@ class FromHop(Skill):
     length_from_start: ClassVar[bool] = False  # αl from the foot at the skill's start
 
     def init_space(self) -> dict[str, tuple[float, float]]:
-        """The hop speeds the run's hop model verified."""
+        """The hop speeds the run's hop model verified, within its gait library's where the
+        skill has a fitted recovery (a slower αv would start on the slowest gait all the
+        same)."""
         lo, hi = self.bound("hop").verified
+        held = self._models.get(f"recovery-{self.name}")
+        if held is not None:
+            speeds = held[1].gaits.speeds
+            lo, hi = max(lo, speeds[0]), min(hi, speeds[-1])
         return {"speed": (lo, hi)}
 
     def seed_init(self) -> dict[str, float]:
@@ -52,22 +65,35 @@ class FromHop(Skill):
 
     def sequence(self, spec: TrialSpec) -> Sequence:
         speed = spec.init["speed"]
+        recovery = self.recovery_of(spec)
         skill = Stage(
             "skill",
             f"the {self.name}",
             action=spec.action,
             body_contact=self.body_contact,
             from_start=self.length_from_start,
-            recovery=self.recovery_of(spec),
+            recovery=recovery,
         )
+        # With a fitted recovery its gait library travels along: the hops before are on the
+        # gait at αv, from that gait's landing (see run_trial); else the hop model's, from rest.
+        gaits = recovery.gaits if recovery is not None else None
         return Sequence(
-            [*Sequence.hops(speed, PRE_HOPS), skill, *Sequence.recovery()],
+            [
+                *Sequence.hops(speed, PRE_HOPS, on_gait=gaits is not None),
+                skill,
+                *Sequence.recovery(),
+            ],
             self.model_of(spec, "hop"),
+            gaits=gaits,
         )
 
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
         seq = self.sequence(spec)
-        sim.reset(*sim.rest_state())
+        if seq.gaits is not None:
+            # Hopping at αv already: five hops from rest reach about 0.5 m/s whatever αv
+            sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
+        else:
+            sim.reset(*sim.rest_state())
         ep = seq.run(sim)
         (r,) = seq.skill_results(ep)
         achieved = {"speed": spec.init["speed"]}

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acrocur.action import Action
+from acrocur.gaits import GaitLibrary
 from acrocur.recovery import RECOVERY_HOPS, Recovering, RecoveryModel, recovery_speed
 from acrocur.simulator import Episode, Simulator
 from acrocur.skill_model import ChainModel
@@ -31,10 +32,11 @@ NO_FULL_TURN = "no full turn"
 
 @dataclass(frozen=True)
 class Stage:
-    # "hop" (at ``speed``), "skill" (``action``), "recover" (at R of the last landing; a fitted
-    # recovery ramps toward ``speed`` where given), "ramp" (from R toward ``speed``: ``share``
-    # of the way by the rule; with a fitted recovery, repeated until its gait is at ``speed``,
-    # ``repeats`` hops at most)
+    # "hop" (at ``speed``, the hop model's action), "gait" (at ``speed``, held on the gait
+    # library's orbit by feedback), "skill" (``action``), "recover" (at R of the last landing;
+    # a fitted recovery ramps toward ``speed`` where given), "ramp" (from R toward ``speed``:
+    # ``share`` of the way by the rule; with a fitted recovery, repeated until its gait is at
+    # ``speed``, ``repeats`` hops at most)
     kind: str
     label: str  # where a failure happened: "hop 3", "the hop-flip", "recovery hop 2"
     action: Action | None = None
@@ -65,11 +67,19 @@ class SkillResult:
 class Sequence:
     """The controller of one trial's stages, and the reading of its episode."""
 
-    def __init__(self, stages: list[Stage], hop: ChainModel, recovering: Recovering | None = None):
+    def __init__(
+        self,
+        stages: list[Stage],
+        hop: ChainModel,
+        recovering: Recovering | None = None,
+        gaits: GaitLibrary | None = None,
+    ):
         """``recovering``: a fitted recovery already under way where the stages begin with its
-        hops (a sequence started from a landing rather than from rest)."""
+        hops (a sequence started from a landing rather than from rest); ``gaits``: the library
+        the "gait" stages hop on."""
         self.stages = stages
         self.hop = hop
+        self.gaits = gaits
         # skill stage -> (pitch, foot x, the action's index in the episode)
         self._start: dict[int, tuple[float, float, int]] = {}
         self._recovery: float | None = None  # m/s, the rule's R
@@ -104,9 +114,12 @@ class Sequence:
         ]
 
     @staticmethod
-    def hops(speed: float, n: int, before: str = "") -> list[Stage]:
+    def hops(speed: float, n: int, before: str = "", on_gait: bool = False) -> list[Stage]:
+        """``n`` hops at ``speed``: the hop model's action, or with ``on_gait`` the gait
+        library's hop with its feedback."""
         suffix = f" before {before}" if before else ""
-        return [Stage("hop", f"hop {i + 1}{suffix}", speed=speed) for i in range(n)]
+        kind = "gait" if on_gait else "hop"
+        return [Stage(kind, f"hop {i + 1}{suffix}", speed=speed) for i in range(n)]
 
     def run(self, sim: Simulator) -> Episode:
         start = sim.physics.state()
@@ -151,6 +164,8 @@ class Sequence:
             return stage.action
         if stage.kind == "hop":
             return self.hop.action_for(stage.speed)
+        if stage.kind == "gait":
+            return self.gaits.hop_at(stage.speed, state)
         if self._recovering is not None:  # recover or ramp, with the fitted recovery
             action = self._recovering.next(state, toward=stage.speed)
             self.held[-1] = self._recovering.speed
