@@ -40,18 +40,18 @@ class HopRoll(FromHop):
         )
 
     def seed_action(self) -> Action:
-        """A stiff fold forward (the body down in front); a soft pull back to about straight,
-        which vaults the leg over the planted body; a very soft fold for the landing; a stiff
-        hold the other way. A forward roll of about 1.0 m (peak 1.24 m) from a 1.0 m/s hop on
-        C1, 0.7–0.9 m from 0.5 and 1.5 m/s (a short CMA-ES search at five hop speeds with
+        """A stiff fold forward (the body down in front); a soft pull back past straight,
+        which vaults the leg over the planted body; a soft fold for the landing; a stiff hold
+        the other way. A forward roll of 0.86 m (peak 1.31 m) from a 1.0 m/s gait on C1,
+        1.16 m from 1.5 m/s (a short CMA-ES search over hops on the gait at five speeds with
         C1's 600 N·m hip, see docs/decisions.md)."""
         t, kp = self.tau, self._kp
         return Action(
             (
-                Piece(round(0.9321 * t, 4), 2.4896, round(kp(109.2), 2)),
-                Piece(round(2.3342 * t, 4), -0.2958, round(kp(16.02), 2)),
-                Piece(round(2.3551 * t, 4), 1.0482, round(kp(9.214), 2)),
-                Piece(0.0, -0.8405, round(kp(90.09), 2)),
+                Piece(round(0.8110 * t, 4), 2.4571, round(kp(47.45), 2)),
+                Piece(round(2.1487 * t, 4), -0.6939, round(kp(13.71), 2)),
+                Piece(round(2.3506 * t, 4), 0.6558, round(kp(14.44), 2)),
+                Piece(0.0, -2.4992, round(kp(139.5), 2)),
             )
         )
 
