@@ -82,6 +82,26 @@ def action(p: np.ndarray) -> Action:
     )
 
 
+def sole_ids(sim: Simulator) -> list[int]:
+    """The MuJoCo ids of the sole's sites (heel and toe)."""
+    return [mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in SOLE_SITES]
+
+
+def posed(
+    sim: Simulator, soles: list[int], qpos, qvel, e: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(qpos, qvel): the state given with its pitch, hip and rates set to landing vector ``e``,
+    raised or lowered so the sole's lowest point (sites ``soles``) stays where it was. The
+    simulator is left in some state of its own; reset it to the one returned."""
+    q, v = np.array(qpos, float), np.array(qvel, float)
+    sim.reset(q.copy(), v.copy())
+    z0 = sim.physics.data.site_xpos[soles, 2].min()
+    q[2:4], v[:4] = e[:2], e[2:]
+    sim.reset(q, v)
+    q[1] -= sim.physics.data.site_xpos[soles, 2].min() - z0
+    return q, v
+
+
 @dataclass
 class GaitLibrary:
     """Gaits by speed: fixed landing state ``e[i]``, action ``p[i]``, LQR gain ``K[i]`` (8×6)."""
@@ -137,16 +157,7 @@ class GaitLibrary:
         on the figure at rest, lowered or raised so the sole's lowest point is where it is at
         rest. A skill from a hop starts here, as if it had been hopping at that speed (five
         hops from rest at a fast gait's action reach about 0.5 m/s)."""
-        q0, v0 = sim.rest_state()
-        soles = [mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in SOLE_SITES]
-        sim.reset(q0.copy(), v0.copy())
-        z_rest = sim.physics.data.site_xpos[soles, 2].min()
-        e = self.at(speed)[0]
-        q, v = q0.copy(), np.zeros_like(v0)
-        q[2:4], v[:4] = e[:2], e[2:]
-        sim.reset(q, v)
-        q[1] -= sim.physics.data.site_xpos[soles, 2].min() - z_rest
-        return q, v
+        return posed(sim, sole_ids(sim), *sim.rest_state(), self.at(speed)[0])
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -169,9 +180,7 @@ class GaitFinder:
 
     def __init__(self, sim: Simulator, hop):
         self.sim, self.hop = sim, hop
-        self._soles = [
-            mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in SOLE_SITES
-        ]
+        self._soles = sole_ids(sim)
 
     def steady(self, v: float) -> FigureState | None:
         """The landing after ``SETTLE_HOPS`` hops from rest with the hop model's action for v."""
@@ -192,13 +201,7 @@ class GaitFinder:
     def place(self, base: FigureState, e: np.ndarray) -> None:
         """Set the simulator to landing state ``base`` with its pitch, hip and rates set to
         ``e``, raised or lowered so the sole's lowest point stays where it was."""
-        q, v = np.array(base.qpos, float), np.array(base.qvel, float)
-        self.sim.reset(q.copy(), v)
-        z0 = self.sim.physics.data.site_xpos[self._soles, 2].min()
-        q[2:4], v[:4] = e[:2], e[2:]
-        self.sim.reset(q, v)
-        q[1] -= self.sim.physics.data.site_xpos[self._soles, 2].min() - z0
-        self.sim.reset(q, v)
+        self.sim.reset(*posed(self.sim, self._soles, base.qpos, base.qvel, e))
 
     def one_hop(self, base: FigureState, e: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float]:
         """(next landing's e, mean COM speed of the hop, m/s) from ``e`` with action ``p``."""

@@ -33,11 +33,11 @@ class Progress:
         if not self.enabled:
             return
         # a phase's first word: "recovery 3/40" is the recovery fit's third generation
-        new_stage = (skill, phase.split()[0]) != self._stage
+        stage = (skill, phase.split()[0])
         every = 0.2 if self.terminal else LINE_EVERY
-        if not new_stage and now - self._last < every and done < self.total:
+        if stage == self._stage and now - self._last < every and done < self.total:
             return
-        self._last, self._stage = now, (skill, phase.split()[0])
+        self._last, self._stage = now, stage
         rate = self.rate
         left = (self.total - done) / rate if rate > 0 else float("nan")
         line = (

@@ -25,6 +25,7 @@ import numpy as np
 
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
+from acrocur.recovery import RecoveryModel
 from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, trial_outcome
 from acrocur.skills.from_hop import PRE_HOPS
@@ -99,7 +100,7 @@ class Acrobatics(Skill):
         """The chain's stages; ``recoveries``: the fitted R of each chained skill that has one."""
         recoveries = recoveries or {}
         stages: list[Stage] = []
-        fallback = next((recoveries[n] for n in self.recovery_skills if recoveries.get(n)), None)
+        fallback = self._fallback(recoveries)
         for i, link in enumerate(chain):
             label = f"{link['skill']} #{i + 1}"
             if link["skill"] != "flip":
@@ -122,11 +123,16 @@ class Acrobatics(Skill):
             stages += Sequence.recovery(after=label, toward=after)
         return stages
 
+    def _fallback(self, recoveries: dict) -> RecoveryModel | None:
+        """The first fitted R of the chained skills: the recovery of a skill that has none of
+        its own (a flip), and the bearer of the run's gait library."""
+        return next((recoveries[n] for n in self.recovery_skills if recoveries.get(n)), None)
+
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
         chain = json.loads(spec.chain)
         recoveries = {n: self.recovery_of(spec, n) for n in self.recovery_skills}
-        fitted = next((r for r in recoveries.values() if r is not None), None)
-        gaits = fitted.gaits if fitted is not None else None
+        fitted = self._fallback(recoveries)
+        gaits = fitted.gaits if fitted is not None else None  # every fitted R carries the library
         seq = Sequence(self.stages(chain, recoveries), self.model_of(spec, "hop"), gaits=gaits)
         first = chain[0]
         if gaits is not None and first["skill"] != "flip":  # its hops start on their gait
