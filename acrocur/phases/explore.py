@@ -12,6 +12,9 @@ success of the phase is offered to it. Each batch is made of
 - **ladders**, one per initial-condition parameter and direction (a hop-flip's hop speed): an
   achieve search at a target one rung beyond the reached range (``phases/ladder.py``), the
   paper's "progressively higher velocities";
+- **fill emitters**, for a skill of several parameters (``phases/fill.py``): CMA-ES searches
+  for a success in an empty cell next to filled ones, so the successes tile the reached span
+  the nearest model verifies, not only its edges;
 - **mutations** of elites, half drawn from near the edges of the reached range and half from
   anywhere in it, Gaussian in the unit cube with a step drawn from ``SIGMAS``: they widen the
   range and fill it in with more, and steadier, successes. Where the skill has initial
@@ -29,8 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from acrocur.phases import cmaes
+from acrocur.phases import cmaes, fill
 from acrocur.phases.base import Draft, Phase
+from acrocur.phases.fill import FillEmitter
 from acrocur.phases.ladder import POPSIZE as LADDER_POPSIZE
 from acrocur.phases.ladder import SIGMA as LADDER_SIGMA
 from acrocur.phases.ladder import Ladder
@@ -46,6 +50,7 @@ EMITTERS_PER_DIRECTION = 1  # CMA-ES emitters per dimension and direction
 SIGMAS = (0.02, 0.05)  # mutation steps, unit-cube coordinates
 EDGE_SHARE = 0.5  # share of mutation parents drawn from near the edges of the reached range
 EDGE_CELLS = 3  # cells from each edge, along each dimension, that count as near it
+FILL_EMITTERS = 2  # fill emitters of a skill of several parameters
 
 
 @dataclass(frozen=True)
@@ -124,8 +129,17 @@ class Explore(Phase):
             for i, name in enumerate(self.init_space)
             for direction in (+1, -1)
         ]
-        self.batch_size = BATCH + LADDER_POPSIZE * len(self.ladders)
-        self._plan: list[tuple[FrontierEmitter | Ladder | None, int]] = []
+        # the fill grid: cells of fill.CELL tolerances over every parameter of the grid
+        self.fill_tol = np.array([skill.tolerance[k] for k in names], dtype=float)
+        self.fillers = [
+            FillEmitter((*seed, 200 + k)) for k in range(FILL_EMITTERS if len(names) > 1 else 0)
+        ]
+        self.filled: set[tuple[int, ...]] = set()
+        self.unfound: set[tuple[int, ...]] = set()  # cells a fill search gave up on
+        self.batch_size = (
+            BATCH + LADDER_POPSIZE * len(self.ladders) + fill.POPSIZE * len(self.fillers)
+        )
+        self._plan: list[tuple[FrontierEmitter | Ladder | FillEmitter | None, int]] = []
         for spec, out in starts:
             self._offer(spec, out)
 
@@ -172,6 +186,12 @@ class Explore(Phase):
             asked = emitter.ask(elite.x, elite.descriptor[emitter.d])
             self._plan.append((emitter, len(asked)))
             xs.extend(asked)
+        for filler in self.fillers:
+            if len(xs) + fill.POPSIZE > n or not self._aim(filler, rng):
+                break
+            asked = filler.ask()
+            self._plan.append((filler, len(asked)))
+            xs.extend(asked)
         cells = sorted(self.archive)
         edges = self._edge_cells(cells)
         mutations = n - len(xs)
@@ -200,6 +220,49 @@ class Explore(Phase):
         keys = sorted(groups)
         group = groups[keys[rng.integers(len(keys))]]
         return group[rng.integers(len(group))]
+
+    def _aim(self, filler: FillEmitter, rng: np.random.Generator) -> bool:
+        """Keep ``filler`` on its target, or give it the next hole (the hop speed's drawn by
+        ``rng``); False when none is left."""
+        if filler.target in self.filled:  # another search's success landed in it
+            filler.target = None
+        if not filler.idle:
+            return True
+        if filler.target is not None:  # ran out of patience
+            self.unfound.add(filler.target)
+            filler.target = None
+        busy = {f.target for f in self.fillers if f.target is not None}
+        grid = list(self.skill.explore_grid.items())
+
+        def inside(cell: tuple[int, ...]) -> bool:
+            c = fill.centre(cell, self.fill_tol)
+            for v, (name, (lo, hi, _)) in zip(c, grid, strict=True):
+                lo, hi = self.init_space.get(name, (lo, hi))
+                if not lo <= v <= hi:
+                    return False
+            return True
+
+        targets = fill.holes(self.filled, self.unfound | busy, inside)
+        if not targets:
+            return False
+        # each hop speed's holes alike, as for mutation parents: the slow hops, with most
+        # cells filled, have the holes with most filled neighbours
+        init = [d for d, (name, _) in enumerate(grid) if name in self.init_space]
+        bands = sorted({tuple(t[d] for d in init) for t in targets})
+        band = bands[rng.integers(len(bands))]
+        target = next(t for t in targets if tuple(t[d] for d in init) == band)
+        c = fill.centre(target, self.fill_tol)
+        nearest = min(
+            self.archive.values(),
+            key=lambda e: (fill.distance(e.descriptor, target, self.fill_tol), e.trial_id),
+        )
+        start = nearest.x.copy()
+        n_action = self.skill.space.dim
+        for j, (name, (lo, hi)) in enumerate(self.init_space.items()):  # at the cell's own
+            v = c[[k for k, _ in grid].index(name)]
+            start[n_action + j] = min(1.0, max(0.0, (v - lo) / (hi - lo)))
+        filler.aim(target, start)
+        return True
 
     def _edge_cells(self, cells: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
         """Cells among the ``EDGE_CELLS`` outermost filled ones along some dimension."""
@@ -254,6 +317,15 @@ class Explore(Phase):
                 emitter.tell(
                     [self.skill.achieve_score(o) for o in told], self._reached(d, emitter.direction)
                 )
+            elif isinstance(emitter, FillEmitter):
+                found = [self.skill.descriptor(o) if o.success else None for o in told]
+                emitter.tell(
+                    [
+                        None if d is None else fill.distance(d, emitter.target, self.fill_tol)
+                        for d in found
+                    ],
+                    [o.n_landings for o in told],
+                )
             elif emitter is not None:
                 emitter.tell([self._summary(o, emitter.d) for o in told])
             i += count
@@ -268,6 +340,7 @@ class Explore(Phase):
         descriptor = self.skill.descriptor(out)
         if descriptor is None:
             return
+        self.filled.add(fill.cell_of(descriptor, self.fill_tol))
         key = self.cell(descriptor)
         quality = self.skill.quality(out)
         held = self.archive.get(key)
