@@ -20,7 +20,7 @@ from acrocur.curriculum import (
 )
 from acrocur.experience_log import connect, read_trial
 from acrocur.model import DEFAULT_TIMESTEP
-from acrocur.phases.generalize_nearest import _inside, _widest_box
+from acrocur.phases.generalize_nearest import _inside, _judged, _widest_box
 from acrocur.run_folder import RunError
 from acrocur.simulator import Simulator
 from acrocur.skill_model import NearestModel, Point
@@ -186,6 +186,24 @@ def test_the_verified_box_is_the_widest_the_validation_supports():
     assert inside.mean() >= 0.9
 
 
+def test_a_verified_box_judges_its_requests_within_a_tenth_of_its_own_width():
+    """Every request succeeds, 0.03 m off in height: a box is verified only where that is within
+    10 % of its height's width (spec §9), so 0.3 m at least; 0.05 m off needs 0.5 m, more than
+    the 0.4 m asked in, and nothing is verified."""
+    rng = np.random.default_rng(0)
+    params = ("speed", "length", "height")
+    x = rng.uniform([0.5, 1.0, 1.4], [1.5, 3.0, 1.8], size=(600, 3))
+    paper = {"speed": (0.5, 1.9), "length": (1.2, 2.3), "height": (1.5, 1.7)}
+    success = np.ones(len(x), dtype=bool)
+    errors = np.zeros_like(x)
+    errors[:, 2] = 0.03
+    box = _widest_box(x, success, params, paper, 0.9, errors=errors)
+    assert box["height"][1] - box["height"][0] >= 0.3
+    assert _judged(success, errors, box, params)[_inside(x, box, params)].mean() >= 0.9
+    errors[:, 2] = 0.05
+    assert _widest_box(x, success, params, paper, 0.9, errors=errors) is None
+
+
 def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
     c1, hop_flip_skill_run, tmp_path
 ):
@@ -262,7 +280,9 @@ def test_chains_are_drawn_inside_the_verified_ranges_and_their_share_is_the_reli
     run = hop_flip_skill_run
     models = {n: skill_model.load(run, n) for n in ("hop", "flip", "hop-flip")}
     if not models["hop-flip"].range:
-        pytest.skip("this small run's hop-flip verified no box")
+        # a run this small may verify no box: draw the chains in the box it validated in
+        asked = models["hop-flip"].validation["asked_in"]
+        models["hop-flip"].verified = {k: tuple(v) for k, v in asked.items()}
     acro = make_skill("acrobatics", c1)
     acro.bind(tuple((n, model_text(m.to_dict())) for n, m in models.items()))
     phase = Chains(acro, seed=(1, 4, 0), budget=4)

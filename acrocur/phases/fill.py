@@ -29,7 +29,9 @@ from acrocur.phases import cmaes
 CELL = 2.0  # a fill cell's width, in tolerances of each parameter
 PATIENCE = 6  # generations of one search for a cell
 POPSIZE = 12
-SIGMA = 0.1  # CMA-ES step in the genome's unit cube: a cell away is a small change of motion
+# CMA-ES step in the genome's unit cube, wider than the frontier's (0.02 for hop-flip): a cell
+# away in hop speed is another motion. At 0.04 both C1 seeds verified slower boxes.
+SIGMA = 0.1
 
 
 def cell_of(values: Sequence[float], tol: np.ndarray) -> tuple[int, ...]:
@@ -38,6 +40,7 @@ def cell_of(values: Sequence[float], tol: np.ndarray) -> tuple[int, ...]:
 
 
 def centre(cell: tuple[int, ...], tol: np.ndarray) -> np.ndarray:
+    """The parameter values at a cell's centre."""
     return (np.array(cell) + 0.5) * CELL * tol
 
 

@@ -17,8 +17,12 @@
    whole span, 120 succeeded, and nothing was verified.
 3. **Validate** (the phase's whole budget; the paper spends none here, see docs/decisions.md):
    uniform random requests inside that box. The verified box is the widest inside it in which at
-   least ``RELIABILITY`` of them succeeded within tolerance, and the reliability is the success
-   share of the requests in it.
+   least ``RELIABILITY`` of them succeeded within ``BOX_TOLERANCE`` of its own width in each
+   task parameter (spec §9: "within 10 % of that range's width of the request"), and the
+   reliability is that share of the requests in it. Judged instead within the skill's fixed
+   tolerance (10 % of the paper's ranges), a box narrower than the paper's was verified more
+   leniently than the bar: C1's hop-flip box of 0.07 m in height claimed 91 %, and 4 of 10
+   random queries in it came within 10 % of its width.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from acrocur.trial import TrialOutcome, TrialSpec
 THIN = 0.5  # cell of the model's points, in tolerances of each parameter
 ROUND = 64  # validation trials per batch
 RELIABILITY = 0.9  # the bar of spec §9
+BOX_TOLERANCE = 0.1  # a verified request's error, as a share of its box's width (spec §9)
 COVERAGE = 0.97  # share of a box's requests the points must cover for it to be validated
 COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, where none is met
 COVER_SAMPLES = 4000
@@ -70,7 +75,9 @@ class GeneralizeNearest(Phase):
         self.params = (*skill.init_params, *skill.task_params)
         self.tol = {k: skill.tolerance[k] for k in self.params}
         self.model = self._thin(candidates, query) if candidates else None
-        self.results: list[tuple[tuple[float, ...], bool]] = []
+        # per validation trial: the request (all parameters), whether it succeeded, and the
+        # error of each task parameter (m; inf where it was not achieved)
+        self.results: list[tuple[tuple[float, ...], bool, tuple[float, ...]]] = []
         self.box: dict[str, tuple[float, float]] | None = None
         if self.model is not None:
             self.box = self._covered_box()
@@ -97,7 +104,10 @@ class GeneralizeNearest(Phase):
         )
 
     def _covered_box(self) -> dict[str, tuple[float, float]]:
-        """The widest box in which the points cover ≥ COVERAGE of random requests (no trials)."""
+        """The widest box in which the points cover ≥ COVERAGE of random requests (no trials):
+        a request is covered where its nearest point lies within the skill's tolerance in the
+        initial conditions (a query runs from the point's own) and within ``BOX_TOLERANCE`` of
+        the box's width in each task parameter, as the validation will judge it."""
         x = self.model._x
         span = {k: (float(x[:, i].min()), float(x[:, i].max())) for i, k in enumerate(self.params)}
         rng = np.random.default_rng([*self.seed, 0])
@@ -105,19 +115,32 @@ class GeneralizeNearest(Phase):
         hi = np.array([v[1] for v in span.values()])
         requests = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(self.params)))
         scale = np.array([self.tol[k] for k in self.params])
-        covered = []
-        for q in requests:
-            point = self.model.nearest(dict(zip(self.params, q, strict=True)))
-            covered.append(bool((np.abs(np.array(point.values) - q) <= scale).all()))
-        covered = np.array(covered)
+        errors = np.array(
+            [
+                np.abs(
+                    np.array(self.model.nearest(dict(zip(self.params, q, strict=True))).values) - q
+                )
+                for q in requests
+            ]
+        )
+        init = np.array([k in self.skill.init_params for k in self.params])
+        near_init = (errors[:, init] <= scale[init]).all(axis=1)
+        covered = near_init & (errors <= scale).all(axis=1)
         if not covered.any():
             return span
         # edges where the covered requests are: points dense in a small part of a wide span
         # would otherwise fall inside one cut of it
         cuts_from = requests[covered]
+        errors[:, init] = 0.0
         for share in COVERAGES:
             box = _widest_box(
-                requests, covered, self.params, self.skill.paper_range, share, cuts_from
+                requests,
+                near_init,
+                self.params,
+                self.skill.paper_range,
+                share,
+                cuts_from,
+                errors=errors,
             )
             if box is not None:
                 return box
@@ -138,31 +161,40 @@ class GeneralizeNearest(Phase):
 
     def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
         for spec, out in zip(specs, outcomes, strict=True):
-            ok = out.success and all(
-                abs(out.achieved.get(k, np.inf) - spec.request[k]) <= self.tol[k]
-                for k in self.skill.task_params
+            errors = tuple(
+                abs(out.achieved.get(k, np.inf) - spec.request[k]) for k in self.skill.task_params
             )
-            self.results.append((tuple(spec.request[k] for k in self.params), ok))
+            self.results.append(
+                (tuple(spec.request[k] for k in self.params), bool(out.success), errors)
+            )
         if self.remaining <= 0:
             self._conclude()
 
     def _conclude(self) -> None:
         m = self.model
-        x = np.array([v for v, _ in self.results]).reshape(-1, len(self.params))
-        ok = np.array([o for _, o in self.results], dtype=bool)
-        box = _widest_box(x, ok, self.params, self.skill.paper_range, RELIABILITY)
+        x = np.array([v for v, _, _ in self.results]).reshape(-1, len(self.params))
+        success = np.array([s for _, s, _ in self.results], dtype=bool)
+        errors = np.zeros_like(x)  # the init parameters' columns count as no error
+        task = [self.params.index(k) for k in self.skill.task_params]
+        errors[:, task] = np.array([e for _, _, e in self.results]).reshape(len(x), len(task))
+        box = _widest_box(
+            x, success, self.params, self.skill.paper_range, RELIABILITY, errors=errors
+        )
         if box is None:
             m.verified, m.reliability = None, 0.0
-            inside = np.zeros(len(x), dtype=bool)
+            inside = ok = np.zeros(len(x), dtype=bool)
         else:
             inside = _inside(x, box, self.params)
+            ok = _judged(success, errors, box, self.params)
             m.verified = box
             m.reliability = float(ok[inside].mean())
         m.validation = {
             "trials": len(self.results),
             "asked_in": {k: list(v) for k, v in self.box.items()},
             "in_range": int(inside.sum()),
-            "successes": int(ok.sum()),
+            "successes": int(success.sum()),
+            "within_tolerance": int(ok[inside].sum()),
+            "tolerance": {k: BOX_TOLERANCE * (hi - lo) for k, (lo, hi) in (box or {}).items()},
             "points": len(m.points),
         }
 
@@ -173,6 +205,12 @@ def _inside(x: np.ndarray, box: dict[str, tuple[float, float]], params) -> np.nd
     )
 
 
+def _judged(success: np.ndarray, errors: np.ndarray, box: dict, params) -> np.ndarray:
+    """Successes whose every error is within ``BOX_TOLERANCE`` of the box's width there."""
+    width = np.array([box[k][1] - box[k][0] for k in params])
+    return success & (errors <= BOX_TOLERANCE * width + 1e-12).all(axis=1)
+
+
 def _widest_box(
     x: np.ndarray,
     ok: np.ndarray,
@@ -180,10 +218,12 @@ def _widest_box(
     paper: dict,
     share: float,
     cuts_from: np.ndarray | None = None,
+    errors: np.ndarray | None = None,
 ) -> dict[str, tuple[float, float]] | None:
     """The widest box (volume in units of the paper's ranges), edges at quantiles of
     ``cuts_from`` (default ``x``), in which at least ``share`` of the rows of ``x`` inside it
-    are ``ok``; None if there is none."""
+    are ``ok``; None if there is none. With ``errors`` (per row and parameter), a row counts
+    as ok only where each error is within ``BOX_TOLERANCE`` of the candidate box's width."""
     if len(x) < MIN_INSIDE:
         return None
     cuts_from = x if cuts_from is None else cuts_from
@@ -201,7 +241,13 @@ def _widest_box(
             continue
         mask = np.logical_and.reduce([per_dim[d][1][j] for d, j in enumerate(combo)])
         n = int(mask.sum())
-        if n >= MIN_INSIDE and ok[mask].sum() >= share * n:
+        if n < MIN_INSIDE:
+            continue
+        good = ok[mask]
+        if errors is not None:
+            width = np.array([np.diff(per_dim[d][0][j])[0] for d, j in enumerate(combo)])
+            good = good & (errors[mask] <= BOX_TOLERANCE * width + 1e-12).all(axis=1)
+        if good.sum() >= share * n:
             best, best_volume = combo, volume
     if best is None:
         return None
