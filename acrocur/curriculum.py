@@ -183,9 +183,9 @@ class Curriculum:
             budgets = split_budget(entries, end - start)
             for index, entry in enumerate(entries):
                 skill = make_skill(entry.name, self.morph)
-                lacking = [
-                    n for n in skill.needs if getattr(models.get(n), "verified", None) is None
-                ]
+                lacking = skill.lacking(
+                    lambda n: getattr(models.get(n), "verified", None) is not None
+                )
                 if lacking:
                     # Its trials cannot run without those models: the skill is not attempted
                     # this round (its trials stay unspent), and the report says why.
@@ -337,11 +337,15 @@ def trial_context(
         try:
             model = skill_model.load(run_dir, name)
         except skill_model.ModelError:
+            if name in skill.needs_any:
+                continue
             raise CurriculumError(
                 f"{skill.name} needs a learned {name} model in {run_dir}: learn {name} first "
                 f"(acrocur learn {run_dir} --skills {name},{skill.name})"
             ) from None
         if model.verified is None:
+            if name in skill.needs_any:
+                continue  # one of them is enough (the curriculum checked that one is there)
             raise CurriculumError(f"{skill.name} needs {name}, whose model has no verified range")
         context.append((name, model_text(model.to_dict())))
     for name in skill.recovery_skills:

@@ -424,3 +424,13 @@ def test_the_hops_before_a_hop_flip_are_hops_at_its_speed(hop_flip_skill_run):
     assert len(rows) > 100
     errors = np.array([abs(approach - asked) for asked, approach in rows])
     assert np.median(errors) < 0.05 and errors.max() < 0.1
+
+
+def test_acrobatics_runs_on_the_chained_skills_that_have_a_verified_range(c1):
+    """A hop-roll that verified no box leaves acrobatics its flips and hop-flips; with neither
+    hop-flip nor hop-roll verified there is nothing to chain."""
+    acro = make_skill("acrobatics", c1)
+    assert acro.lacking(lambda n: n != "hop-roll") == []
+    assert acro.lacking(lambda n: n in ("hop", "flip")) == ["hop-flip", "hop-roll"]
+    assert acro.lacking(lambda n: n != "flip") == ["flip"]
+    assert make_skill("hop-flip", c1).lacking(lambda n: n != "flip") == ["flip"]

@@ -43,6 +43,7 @@ class Acrobatics(Skill):
     name = "acrobatics"
     task_params = ()
     needs = ("hop", "flip", "hop-flip", "hop-roll")
+    needs_any = ("hop-flip", "hop-roll")  # it chains those with a verified range
     carried = ("hop",)
     recovery_skills = ("hop-flip", "hop-roll")  # each recovers with the R it was learned with
     explore_grid: dict = {}

@@ -50,6 +50,9 @@ class Skill(ABC):
     # Skills whose learned models this skill's trials call on (a flip recovers by hopping): they
     # must be learned first, and their frozen models travel with every trial spec.
     needs: ClassVar[tuple[str, ...]] = ()
+    # Those of ``needs`` of which one verified range is enough: the others, unverified, are
+    # left out (acrobatics chains the skills that have one).
+    needs_any: ClassVar[tuple[str, ...]] = ()
     # Explore's steps in the unit cube, as a share of its defaults: a skill whose successes lie
     # on a thin manifold (a flip) needs smaller ones.
     explore_scale: ClassVar[float] = 1.0
@@ -93,6 +96,15 @@ class Skill(ABC):
         if not any(n == name for n, _ in spec.context):
             return None
         return self.model_of(spec, name)
+
+    def lacking(self, verified) -> list[str]:
+        """The needed skills whose missing verified range keeps this one from running, given
+        ``verified(name)``: every one of ``needs`` but ``needs_any``, and those too where none
+        of them has one."""
+        out = [n for n in self.needs if n not in self.needs_any and not verified(n)]
+        if self.needs_any and not any(verified(n) for n in self.needs_any):
+            out += list(self.needs_any)
+        return out
 
     def bind(self, context: tuple[tuple[str, str], ...]) -> None:
         """Take the frozen models of the skills this one needs, as the run has them: seeds, the
