@@ -41,7 +41,7 @@ def build(run_dir: Path) -> dict[str, Any]:
                 "trials": {},
                 "total": 0,
                 "successes": 0,
-                "range": None,
+                "range": {},  # no verified range: an empty one, the same type as any other
                 "reliability": None,
                 "status": "not attempted" + (f": needs {', '.join(needs)}" if needs else ""),
             }
@@ -52,9 +52,9 @@ def build(run_dir: Path) -> dict[str, Any]:
         try:
             model = skill_model.load(run_dir, name)
         except skill_model.ModelError:
-            entry.update(range=None, reliability=None, status="no model yet")
+            entry.update(range={}, reliability=None, status="no model yet")
             continue
-        entry["range"] = model.range
+        entry["range"] = model.range or {}
         entry["reliability"] = model.reliability
         entry["validation_trials"] = model.validation.get("trials", 0)
         entry["anchors"] = len(getattr(model, "anchors", None) or getattr(model, "points", []))

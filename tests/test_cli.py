@@ -41,7 +41,7 @@ def test_report_json_has_the_hop_range_and_reliability(runner, learned_run):
     assert list(hop["trials"]) == ["achieve", "explore", "generalize"]  # per phase, in order
     assert sum(hop["trials"].values()) == 240
     assert hop["trials"]["generalize"] == 80  # a third of the budget validates the model
-    if hop["range"] is not None:
+    if hop["range"]:
         lo, hi = hop["range"]["speed"]
         assert lo < hi and 0 <= hop["reliability"] <= 1
 

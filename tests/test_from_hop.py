@@ -127,7 +127,7 @@ def test_the_report_gives_hop_flip_its_phases_and_three_parameters(hop_flip_skil
     assert entry["paper"] == {"speed": [0.5, 1.9], "length": [1.2, 2.3], "height": [1.5, 1.7]}
     model = skill_model.load(hop_flip_skill_run, "hop-flip")
     assert isinstance(model, NearestModel) and model.params == ("speed", "length", "height")
-    assert entry["range"] == model.range  # None where no box reached the bar
+    assert entry["range"] == (model.range or {})  # empty where no box reached the bar
 
 
 def test_a_hop_flip_query_answers_speed_length_and_height(hop_flip_skill_run):
