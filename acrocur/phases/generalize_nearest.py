@@ -7,14 +7,15 @@
    conditions are within tolerance of the request's, run from that success's own initial
    conditions (:class:`~acrocur.skill_model.NearestModel`).
 2. **The box to verify**, from the points alone: of ``COVER_SAMPLES`` random requests over the
-   box the points span, those whose nearest point lies within tolerance in every parameter are
+   box the points span, those whose nearest point lies within tolerance in the initial
+   conditions and within ``BOX_TOLERANCE`` of the box's width in each task parameter are
    covered; the widest box (by volume, in units of the paper's ranges, its edges at quantiles
-   of the covered requests) in which at least ``COVERAGE`` of them are covered is the one the
-   validation trials ask in; where no box is that well covered, the next share of
-   ``COVERAGES`` that gives one. Before, edges were cut at quantiles of all the requests, and
-   successes dense in a small part of a wide span (hop-roll on C1 with a 600 N·m hip: a few
-   far outliers) fell inside one cut: no box qualified, all 900 trials were asked over the
-   whole span, 120 succeeded, and nothing was verified.
+   of the requests covered within tolerance) in which at least ``COVERAGE`` of them are
+   covered is the one the validation trials ask in; where no box is that well covered, the
+   next share of ``COVERAGES`` that gives one. Before, edges were cut at quantiles of all
+   the requests, and successes dense in a small part of a wide span (hop-roll on C1 with a
+   600 N·m hip: a few far outliers) fell inside one cut: no box qualified, all 900 trials were
+   asked over the whole span, 120 succeeded, and nothing was verified.
 3. **Validate** (the phase's whole budget; the paper spends none here, see docs/decisions.md):
    uniform random requests inside that box. The verified box is the widest inside it in which at
    least ``RELIABILITY`` of them succeeded within ``BOX_TOLERANCE`` of its own width in each
@@ -194,7 +195,12 @@ class GeneralizeNearest(Phase):
             "in_range": int(inside.sum()),
             "successes": int(success.sum()),
             "within_tolerance": int(ok[inside].sum()),
-            "tolerance": {k: BOX_TOLERANCE * (hi - lo) for k, (lo, hi) in (box or {}).items()},
+            # what a verified request's length and height had to come within (m)
+            "tolerance": {
+                k: BOX_TOLERANCE * (box[k][1] - box[k][0]) for k in self.skill.task_params
+            }
+            if box
+            else {},
             "points": len(m.points),
         }
 
