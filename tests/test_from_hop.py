@@ -13,7 +13,6 @@ from acrocur import learning, report, skill_model
 from acrocur.action import Action, Piece
 from acrocur.curriculum import (
     DEFAULT_PLAN,
-    CurriculumError,
     load_plan,
     split_budget,
     trial_context,
@@ -255,9 +254,11 @@ def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
     assert stored.chain == spec.chain and stored_out.failure == out.failure
 
 
-def test_an_acrobatics_query_without_learned_skills_to_chain_is_refused(hop_flip_skill_run):
-    # hop-roll was not learned here (and hop-flip may have no verified range): named either way
-    with pytest.raises(CurriculumError, match="acrobatics needs (hop-flip|a learned hop-roll)"):
+def test_an_acrobatics_query_without_a_verified_skill_to_chain_is_refused(hop_flip_skill_run):
+    # hop-roll was not learned here, and a run this small verifies no hop-flip box (judged
+    # within a tenth of its width): nothing to chain, and the refusal names both
+    assert not skill_model.load(hop_flip_skill_run, "hop-flip").range
+    with pytest.raises(RunError, match="no hop-flip or hop-roll model with a verified range"):
         learning.query_chain(hop_flip_skill_run, 5)
     with pytest.raises(RunError, match="--seed"):
         learning.query_chain(hop_flip_skill_run, None)
