@@ -345,7 +345,7 @@ def trial_context(
             ) from None
         if model.verified is None:
             if name in skill.needs_any:
-                continue  # one of them is enough (the curriculum checked that one is there)
+                continue  # one of them is enough; a chain draw refuses where none has one
             raise CurriculumError(f"{skill.name} needs {name}, whose model has no verified range")
         context.append((name, model_text(model.to_dict())))
     for name in skill.recovery_skills:
