@@ -126,7 +126,7 @@ class GeneralizeNearest(Phase):
         )
         init = np.array([k in self.skill.init_params for k in self.params])
         near_init = (errors[:, init] <= scale[init]).all(axis=1)
-        covered = near_init & (errors <= scale).all(axis=1)
+        covered = (errors <= scale).all(axis=1)  # within the skill's tolerance everywhere
         if not covered.any():
             return span
         # edges where the covered requests are: points dense in a small part of a wide span
@@ -211,10 +211,14 @@ def _inside(x: np.ndarray, box: dict[str, tuple[float, float]], params) -> np.nd
     )
 
 
+def _within(errors: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """Rows whose every error is within ``BOX_TOLERANCE`` of a box's ``width`` there."""
+    return (errors <= BOX_TOLERANCE * width + 1e-12).all(axis=1)
+
+
 def _judged(success: np.ndarray, errors: np.ndarray, box: dict, params) -> np.ndarray:
     """Successes whose every error is within ``BOX_TOLERANCE`` of the box's width there."""
-    width = np.array([box[k][1] - box[k][0] for k in params])
-    return success & (errors <= BOX_TOLERANCE * width + 1e-12).all(axis=1)
+    return success & _within(errors, np.array([box[k][1] - box[k][0] for k in params]))
 
 
 def _widest_box(
@@ -252,7 +256,7 @@ def _widest_box(
         good = ok[mask]
         if errors is not None:
             width = np.array([np.diff(per_dim[d][0][j])[0] for d, j in enumerate(combo)])
-            good = good & (errors[mask] <= BOX_TOLERANCE * width + 1e-12).all(axis=1)
+            good = good & _within(errors[mask], width)
         if good.sum() >= share * n:
             best, best_volume = combo, volume
     if best is None:
