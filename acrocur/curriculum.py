@@ -42,6 +42,7 @@ from acrocur.simulator import Simulator
 from acrocur.skills import SKILLS, make_skill
 from acrocur.skills.base import Skill
 from acrocur.skills.from_hop import PRE_HOPS
+from acrocur.skills.sequence import FULL_TURN_SLACK
 from acrocur.stop_signals import StopOnSignals
 from acrocur.trial import TrialOutcome, TrialSpec
 
@@ -225,6 +226,15 @@ class Curriculum:
         else:
             starts = list(found)
         explore = Explore(skill, seed=seed(1), budget=search_budget - achieve_used, starts=starts)
+        if skill.refits_recovery_at is not None and round_ == 0:
+            # the first part with the rule, then an R fitted on its landings for the rest
+            self.drive(skill, explore, until=int(explore.budget * skill.refits_recovery_at))
+            # Fitted on every full-turn landing, to stand the trial's own recovery hops: it is
+            # to recover the flips the rule lets fall (docs/decisions.md, "The flip's own R").
+            landings = recovery_landings(self.run_dir, turned=skill.name)
+            if len(landings) >= recovery.MIN_FIT_LANDINGS:
+                self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS)
+                skill.bind(trial_context(self.run_dir, skill))
         self.drive(skill, explore)
         generalize = generalize_phase(
             skill, self.run_dir, seed=seed(2), budget=budget - achieve_used - explore.used
@@ -235,10 +245,17 @@ class Curriculum:
         skill_model.save(self.run_dir, generalize.model)
         return generalize.model
 
-    def fit_recovery(self, skill: Skill, index: int) -> None:
-        """Fit the recovery from the log's landing states for ``skill``'s trials (once: a
-        resumed run finds it in models/), on the gait library of the run's hop model (built
-        once, models/gaits.json). Simulation outside the trials, on the runner's workers."""
+    def fit_recovery(
+        self,
+        skill: Skill,
+        index: int,
+        landings: Sequence[tuple[int, FigureState]] | None = None,
+        hops: int = recovery.FIT_HOPS,
+    ) -> None:
+        """Fit the recovery for ``skill``'s trials from ``landings`` (default: the landing
+        states of the log's successes), to stand ``hops`` hops, once: a resumed run finds it in
+        models/. On the gait library of the run's hop model (built once, models/gaits.json).
+        Simulation outside the trials, on the runner's workers."""
         path = recovery_path(self.run_dir, skill.name)
         if path.is_file():
             return
@@ -258,13 +275,15 @@ class Curriculum:
             library,
             make_skill("hop", self.morph).space,
             (lo + hi) / 2,
-            recovery_landings(self.run_dir),
+            recovery_landings(self.run_dir) if landings is None else landings,
             seed=(self.seed, index, RECOVERY_FIT_SEED),
             start=start,
+            hops=hops,
             progress=lambda g, n, s: self.progress(
                 skill.name, f"recovery {g}/{n}", self.next_trial, self.successes
             ),
         )
+        model.first_trial = self.next_trial
         skill_model.save(self.run_dir, model, name=path.stem)
 
     def gait_library(self, hop: skill_model.ChainModel) -> gaits.GaitLibrary:
@@ -276,9 +295,10 @@ class Curriculum:
         write_text(path, json.dumps(library.to_dict(), indent=1) + "\n")
         return library
 
-    def drive(self, skill: Skill, phase: Phase) -> None:
+    def drive(self, skill: Skill, phase: Phase, until: int | None = None) -> None:
+        """Run ``phase`` to its end, or until it has used ``until`` trials (at a batch's end)."""
         context = trial_context(self.run_dir, skill, skill.carried)
-        while not phase.done:
+        while not phase.done and (until is None or phase.used < until):
             drafts = phase.ask(self.next_batch)
             if not drafts:
                 break
@@ -356,7 +376,8 @@ def trial_context(
 
 
 def recovery_path(run_dir: Path, skill: str) -> Path:
-    """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials before it was learned."""
+    """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials (before it was learned,
+    or a flip's, a quarter into its explore)."""
     return skill_model.model_path(run_dir, f"recovery-{skill}")
 
 
@@ -364,20 +385,29 @@ def recovery_path(run_dir: Path, skill: str) -> Path:
 SKILL_LANDING = {"flip": 1, "hop-flip": PRE_HOPS + 1, "hop-roll": PRE_HOPS + 1}
 
 
-def recovery_landings(run_dir: Path) -> list[tuple[int, FigureState]]:
+def recovery_landings(run_dir: Path, turned: str | None = None) -> list[tuple[int, FigureState]]:
     """Landing states the recovery is fitted from: where a successful flip, hop-flip or hop-roll
     of the search phases landed, ``recovery.STATES`` of them evenly over the log (by trial id):
     the landings the recovery before held for five hops, which this one is to hold for longer.
     Measured on C1 (seed 1, the whole curriculum): fitted on every landing after a full turn
     instead, failed recoveries too, the run found 2,796 hop-flip and 1,436 hop-roll successes
     against 2,075 and 2,535, and verified boxes that cover less of the paper's (hop-flip
-    2.20-3.13 m long, hop-roll -0.10-0.52 m, against 1.63-2.27 and 0.83-1.50)."""
+    2.20-3.13 m long, hop-roll -0.10-0.52 m, against 1.63-2.27 and 0.83-1.50).
+
+    With ``turned`` (a skill's name), that skill's landings after a full turn instead, the
+    failed recoveries too: the flip's own R, fitted to recover what the rule did not."""
     which = " OR ".join(
         f"(e.skill = '{name}' AND l.landing = {k})" for name, k in SKILL_LANDING.items()
     )
+    if turned is None:
+        kept = "e.success"
+    else:
+        kept = (
+            f"e.skill = '{turned}' AND abs(abs(e.measures['turn']) - 2 * pi()) <= {FULL_TURN_SLACK}"
+        )
     query = (
         "SELECT e.trial_id, l.* FROM experiences e JOIN landings l USING (trial_id) "
-        f"WHERE e.phase IN ('achieve', 'explore') AND e.success AND ({which}) "
+        f"WHERE e.phase IN ('achieve', 'explore') AND {kept} AND ({which}) "
         f"ORDER BY e.trial_id"
     )
     con = connect(run_dir)
@@ -391,8 +421,9 @@ def recovery_landings(run_dir: Path) -> list[tuple[int, FigureState]]:
 
 
 def generalize_phase(skill: Skill, run_dir: Path, *, seed: tuple[int, ...], budget: int) -> Phase:
-    """The generalize phase of the skill's model kind, with the log's candidates."""
-    query = candidate_query(skill)
+    """The generalize phase of the skill's model kind, with the log's candidates: those that
+    recovered with the R its validation trials recover with, where it has one of its own."""
+    query = candidate_query(skill, since=own_recovery_start(run_dir, skill))
     if skill.model_kind == "nearest":
         rows = _rows(run_dir, query)
         n = len(skill.init_params) + len(skill.task_params)
@@ -425,14 +456,27 @@ def load_candidates(run_dir: Path, query: str) -> list[Candidate]:
     ]
 
 
-def candidate_query(skill: Skill) -> str:
-    """The SQL that selects the experiences a skill's model may be built from."""
+def own_recovery_start(run_dir: Path, skill: Skill) -> int:
+    """The first trial id that recovered with the R fitted for ``skill`` itself; 0 where it
+    has none (its trials recover by the rule, or with another skill's R)."""
+    path = recovery_path(run_dir, skill.name)
+    if skill.name not in skill.recovery_skills or not path.is_file():
+        return 0
+    return int(json.loads(path.read_text()).get("first_trial", 0))
+
+
+def candidate_query(skill: Skill, since: int = 0) -> str:
+    """The SQL that selects the experiences a skill's model may be built from: its successes
+    in the search phases, from trial ``since`` on. (A flip's first successes recovered by the
+    rule; an action that hopped on after the rule may fall after the R fitted later, and on
+    C1 such anchors made the validation fail at 1.2–1.8 m.)"""
+    since_sql = f"AND trial_id >= {since} " if since else ""
     if skill.model_kind == "nearest":
         columns = ", ".join([*(f"init_{k}" for k in skill.init_params), *skill.task_params])
         return (
             f"SELECT trial_id, action, {columns}, measures['spread'] AS spread "
             f"FROM experiences WHERE skill = '{skill.name}' AND success "
-            f"AND phase IN ('achieve', 'explore') ORDER BY trial_id"
+            f"AND phase IN ('achieve', 'explore') {since_sql}ORDER BY trial_id"
         )
     param = skill.task_params[0]
     lo, hi, _ = skill.explore_grid[param]
@@ -440,5 +484,5 @@ def candidate_query(skill: Skill) -> str:
         f"SELECT trial_id, action, {param}, measures['spread'] AS spread "
         f"FROM experiences WHERE skill = '{skill.name}' AND success "
         f"AND phase IN ('achieve', 'explore') AND {param} >= {lo} AND {param} < {hi} "
-        f"ORDER BY trial_id"
+        f"{since_sql}ORDER BY trial_id"
     )

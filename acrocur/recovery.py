@@ -3,12 +3,13 @@
 Two forms:
 
 - the **rule** (:func:`recovery_speed`), used while the log holds no landing of a skill to learn
-  from (the flip's trials): the hop model's action at the speed nearest the landing's own
+  from (the flip's first trials): the hop model's action at the speed nearest the landing's own
   forward COM speed, within its verified range, so the first hop neither brakes nor pushes much;
 - the **fitted recovery** (:class:`RecoveryModel`), learned from the landing states in the log
-  before each later skill (:func:`fit`). A flip lands at 2.5–3 m/s with the hip bent far
-  forward and the figure still turning, far from the landing of any hop gait, and no one hop
-  speed recovers most such landings (an R of that kind, the best of 10 hop speeds by the
+  (:func:`fit`): a quarter into the flip's explore from the flips' own full-turn landings, and
+  before each later skill from the successes' landings. A flip lands at 2.5–3 m/s with the hip
+  bent far forward and the figure still turning, far from the landing of any hop gait, and no
+  one hop speed recovers most such landings (an R of that kind, the best of 10 hop speeds by the
   landing's 5 nearest fitted states, recovered 12 of 150 flip landings on C1 for five hops). So
   R is a short controller instead:
 
@@ -50,6 +51,7 @@ FIT_HOPS = 20  # hops after the landing a candidate is scored over
 FIT_GENERATIONS = 40
 FIT_POPSIZE = 12
 FIT_SIGMA = 0.1  # unit-cube step of the CMA-ES over the transition hops
+MIN_FIT_LANDINGS = 8  # landings a skill's own R is fitted from at least, mid-explore (a flip)
 
 
 def recovery_speed(hop: ChainModel, landing: FigureState) -> float:
@@ -61,13 +63,17 @@ def recovery_speed(hop: ChainModel, landing: FigureState) -> float:
 @dataclass
 class RecoveryModel:
     """The fitted recovery: ``transitions`` (hop actions), the gait library, the ramp's
-    default ``target`` (m/s); the hops stood (of ``FIT_HOPS``) from each held-out landing."""
+    default ``target`` (m/s); the hops stood (of ``FIT_HOPS``) from each held-out landing;
+    the landings' trials; ``first_trial``, the id of the first trial that recovers with it;
+    ``hops``, the hops after a landing it was fitted to stand."""
 
     transitions: list[Action]
     gaits: GaitLibrary
     target: float
     held_out: list[int] = field(default_factory=list)
     trial_ids: list[int] = field(default_factory=list)
+    first_trial: int = 0
+    hops: int = FIT_HOPS
 
     def start(self, landing: FigureState) -> Recovering:
         """The controller of the hops after ``landing``. (Every landing gets the transition
@@ -77,8 +83,8 @@ class RecoveryModel:
 
     @property
     def recovered(self) -> float:
-        """Share of the held-out landings it hopped on from for all ``FIT_HOPS`` hops."""
-        return float(np.mean([h >= FIT_HOPS for h in self.held_out])) if self.held_out else 0.0
+        """Share of the held-out landings it hopped on from for all its ``hops``."""
+        return float(np.mean([h >= self.hops for h in self.held_out])) if self.held_out else 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -90,6 +96,8 @@ class RecoveryModel:
             "held_out": self.held_out,
             "recovered": self.recovered,
             "trial_ids": self.trial_ids,
+            "first_trial": self.first_trial,
+            "hops": self.hops,
         }
 
     @classmethod
@@ -106,6 +114,8 @@ class RecoveryModel:
             d["target"],
             d.get("held_out", []),
             d["trial_ids"],
+            d.get("first_trial", 0),
+            d.get("hops", FIT_HOPS),
         )
 
 
@@ -154,10 +164,11 @@ def hops_stood(sim, model: RecoveryModel, landing: FigureState, hops: int | None
 
 
 def _score(sim, item) -> float:
-    """Mean hops stood over landings: ``item`` = (model dict, landing states)."""
+    """Mean hops stood (of the model's ``hops``) over landings: ``item`` = (model dict,
+    landing states)."""
     model_dict, landings = item
     model = RecoveryModel.from_dict(model_dict)
-    return float(np.mean([hops_stood(sim, model, s) for s in landings]))
+    return float(np.mean([hops_stood(sim, model, s, model.hops) for s in landings]))
 
 
 def fit(
@@ -169,13 +180,14 @@ def fit(
     *,
     seed: tuple[int, ...],
     start: Sequence[Action] | None = None,
+    hops: int = FIT_HOPS,
     progress=None,
 ) -> RecoveryModel:
     """The transition hops, by CMA-ES in the hop's unit cube ``space``, that stand most hops
-    over every other of ``FIT_STATES * 2`` landings drawn evenly from ``landings``; scored on
-    the rest. The search starts at ``start`` (an earlier fit's transitions) or else at the
-    library's fastest gait's action, hopped twice. ``runner`` evaluates the candidates
-    (``runner.map``)."""
+    (of ``hops``) over every other of ``FIT_STATES * 2`` landings drawn evenly from
+    ``landings``; scored on the rest. The search starts at ``start`` (an earlier fit's
+    transitions) or else at the library's fastest gait's action, hopped twice. ``runner``
+    evaluates the candidates (``runner.map``)."""
     picked = list(landings)
     if len(picked) > 2 * FIT_STATES:
         picked = [picked[i] for i in np.linspace(0, len(picked) - 1, 2 * FIT_STATES).astype(int)]
@@ -187,7 +199,7 @@ def fit(
     def model_of(x: np.ndarray) -> RecoveryModel:
         x = np.clip(x, 0.0, 1.0)
         moves = [space.from_unit(x[i * dim : (i + 1) * dim]) for i in range(TRANSITIONS)]
-        return RecoveryModel(moves, library, target, trial_ids=[t for t, _ in picked])
+        return RecoveryModel(moves, library, target, trial_ids=[t for t, _ in picked], hops=hops)
 
     best = (math.inf, x0)
     if train:
@@ -209,4 +221,5 @@ def fit(
 
 def _held_out(sim, item) -> int:
     model_dict, landing = item
-    return hops_stood(sim, RecoveryModel.from_dict(model_dict), landing)
+    model = RecoveryModel.from_dict(model_dict)
+    return hops_stood(sim, model, landing, model.hops)

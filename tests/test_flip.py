@@ -51,19 +51,58 @@ def test_flip_trials_carry_the_runs_hop_model_and_the_log_keeps_it_by_digest(hop
     con = connect(hop_flip_run)
     try:
         digests = con.execute(
-            "SELECT skill, list(DISTINCT context) FROM experiences GROUP BY ALL ORDER BY 1"
+            "SELECT skill, list(DISTINCT context ORDER BY context) FROM experiences "
+            "GROUP BY ALL ORDER BY 1"
         ).fetchall()
     finally:
         con.close()
     by_skill = dict(digests)
     assert by_skill["hop"] == [None]  # hop calls on nothing
-    (digest,) = by_skill["flip"]
-    stored = json.loads((hop_flip_run / CONTEXTS / f"{digest}.json").read_text())
-    assert model_text(stored["hop"]) == hop_text
+    # the flip's trials before its own R was fitted, and those after
+    assert len(by_skill["flip"]) == 2
+    for digest in by_skill["flip"]:
+        stored = json.loads((hop_flip_run / CONTEXTS / f"{digest}.json").read_text())
+        assert model_text(stored["hop"]) == hop_text
     flips = [
         s for specs, _ in read_batches(hop_flip_run).values() for s in specs if s.skill == "flip"
     ]
     assert flips and all(s.model_json("hop") == hop_text for s in flips)
+
+
+def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_landings(
+    hop_flip_run,
+):
+    """The flips before it recovered by the rule, the flips from its first trial on with it;
+    it was fitted on full-turn flip landings only, and the model's anchors all come after it
+    (an anchor that hopped on after the rule may fall after the R)."""
+    from acrocur import recovery
+
+    path = curriculum.recovery_path(hop_flip_run, "flip")
+    r = recovery.RecoveryModel.from_dict(json.loads(path.read_text()))
+    batches = read_batches(hop_flip_run)
+    flips = [
+        (s, o)
+        for specs, outs in batches.values()
+        for s, o in zip(specs, outs, strict=True)
+        if s.skill == "flip"
+    ]
+    explore = [s for s, _ in flips if s.phase == "explore"]
+    first = r.first_trial
+    before = [s for s in explore if s.trial_id < first]
+    assert before and len(before) < len(explore) / 2
+    for s, _ in flips:
+        names = [n for n, _ in s.context]
+        assert ("recovery-flip" in names) == (s.trial_id >= first), s.trial_id
+    turned = {
+        s.trial_id
+        for s, o in flips
+        if s.trial_id < first
+        and abs(abs(o.achieved.get("turn", 0.0)) - 2 * math.pi) <= FULL_TURN_SLACK
+    }
+    assert len(r.trial_ids) >= recovery.MIN_FIT_LANDINGS and set(r.trial_ids) <= turned
+    model = skill_model.load(hop_flip_run, "flip")
+    assert f"trial_id >= {first}" in model.query
+    assert all(a.trial_id >= first for a in model.anchors)
 
 
 def test_flip_trials_replay_bit_for_bit_with_their_stored_hop_model(hop_flip_run):

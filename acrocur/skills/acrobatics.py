@@ -4,7 +4,7 @@ A chain of ``CHAIN_LENGTH`` skills is drawn from the run's learned models: each 
 verified range, its parameters uniform in that range, its action the model's answer. A flip
 starts from rest, so it may open a chain only; each hop-flip or hop-roll is done as it was
 learned, after ``PRE_HOPS`` hops at its speed αv. Between them the skill before recovers
-(``recovery.py``; a flip with the hop-flip's fitted recovery) heading for that speed αv, and
+(``recovery.py``; each with the R it was learned with) heading for that speed αv, and
 then ramps on at the recovery's pace until it is there (``RAMP_MOST`` hops at most; a jump from
 a 3 m/s landing to a slow hop falls). Without a fitted recovery, ``RAMP_HOPS`` hops change the
 speed evenly from the rule's. A chain succeeds when every stage lands on its foot and every
@@ -45,7 +45,8 @@ class Acrobatics(Skill):
     needs = ("hop", "flip", "hop-flip", "hop-roll")
     needs_any = ("hop-flip", "hop-roll")  # it chains those with a verified range
     carried = ("hop",)
-    recovery_skills = ("hop-flip", "hop-roll")  # each recovers with the R it was learned with
+    # each recovers with the R it was learned with (the flip: its own, fitted mid-explore)
+    recovery_skills = ("flip", "hop-flip", "hop-roll")
     explore_grid: dict = {}
     tolerance: dict = {}
     paper_range: dict = {}
@@ -126,7 +127,8 @@ class Acrobatics(Skill):
 
     def _fallback(self, recoveries: dict) -> RecoveryModel | None:
         """The first fitted R of the chained skills: the recovery of a skill that has none of
-        its own (a flip), and the bearer of the run's gait library."""
+        its own (a flip of a run whose flip fitted none), and the bearer of the run's gait
+        library."""
         return next((recoveries[n] for n in self.recovery_skills if recoveries.get(n)), None)
 
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:

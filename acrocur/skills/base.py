@@ -63,6 +63,9 @@ class Skill(ABC):
     # Whether an R is fitted from the log's landing states before it is learned (the skills
     # after the flip), for its trials to recover with instead of the rule.
     fits_recovery: ClassVar[bool] = False
+    # Share of its explore after which an R is fitted from its own landings so far, for the
+    # rest of its trials (the flip: no landing of a skill is in the log before it); None: never.
+    refits_recovery_at: ClassVar[float | None] = None
     # The skills whose fitted R its trials use (a hop-flip: its own; acrobatics: the chained).
     recovery_skills: ClassVar[tuple[str, ...]] = ()
     # The model its generalize phase fits: "chain" (one task parameter, validated with a third

@@ -40,6 +40,11 @@ class Flip(Skill):
     # σ = 0.05; over a 2,000-trial flip (seed 1), scale 1.0 / 0.4 / 0.2 gave verified lengths
     # 2.16–2.45 / 1.43–2.18 / 1.75–2.10 m.
     explore_scale = 0.4
+    # A quarter into its explore, an R is fitted on the landings of the flips that hopped on
+    # so far; the rest of its trials recover with it instead of the rule (docs/decisions.md,
+    # "The flip's own recovery").
+    refits_recovery_at = 0.25
+    recovery_skills = ("flip",)
 
     @property
     def space(self) -> ActionSpace:
@@ -69,8 +74,10 @@ class Flip(Skill):
         )
 
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
+        recovery = self.recovery_of(spec)  # None until one is fitted: the rule
         seq = Sequence(
-            [Stage("skill", "the flip", action=spec.action), *Sequence.recovery()],
+            [Stage("skill", "the flip", action=spec.action, recovery=recovery)]
+            + Sequence.recovery(),
             self.model_of(spec, "hop"),
         )
         sim.reset(*sim.rest_state())
