@@ -217,20 +217,25 @@ class Curriculum:
         search_budget = budget - generalize_budget
         found = self.found.setdefault(skill.name, [])
         achieve_used = 0
+        # A skill that fits its own R mid-explore runs without it before (on a resume too,
+        # where the R is on disk already)
+        refits = skill.refits_recovery_at is not None and round_ == 0
+        before_fit = (f"recovery-{skill.name}",) if refits else ()
         if round_ == 0 or not found:
             # Achieve may use the whole search budget: without a first success there is
             # nothing to explore. It stops at that success, mostly within a few dozen trials.
             achieve = Achieve(skill, seed=seed(0), budget=search_budget)
-            self.drive(skill, achieve)
+            self.drive(skill, achieve, without=before_fit)
             achieve_used, starts = achieve.used, list(achieve.successes)
         else:
             starts = list(found)
         explore = Explore(skill, seed=seed(1), budget=search_budget - achieve_used, starts=starts)
-        if skill.refits_recovery_at is not None and round_ == 0:
+        if refits:
             # the first part with the rule, then an R fitted on its landings for the rest
-            self.drive(skill, explore, until=int(explore.budget * skill.refits_recovery_at))
+            until = int(explore.budget * skill.refits_recovery_at)
+            self.drive(skill, explore, until=until, without=before_fit)
             # Fitted on every full-turn landing, to stand the trial's own recovery hops: it is
-            # to recover the flips the rule lets fall (docs/decisions.md, "The flip's own R").
+            # to recover the flips the rule lets fall (docs/decisions.md, "Flip").
             landings = recovery_landings(self.run_dir, turned=skill.name)
             if len(landings) >= recovery.MIN_FIT_LANDINGS:
                 self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS)
@@ -295,9 +300,16 @@ class Curriculum:
         write_text(path, json.dumps(library.to_dict(), indent=1) + "\n")
         return library
 
-    def drive(self, skill: Skill, phase: Phase, until: int | None = None) -> None:
-        """Run ``phase`` to its end, or until it has used ``until`` trials (at a batch's end)."""
-        context = trial_context(self.run_dir, skill, skill.carried)
+    def drive(
+        self, skill: Skill, phase: Phase, until: int | None = None, without: Sequence[str] = ()
+    ) -> None:
+        """Run ``phase`` to its end, or until it has used ``until`` trials (at a batch's end);
+        its trials carry the skill's context but the models named in ``without``."""
+        context = tuple(
+            (n, text)
+            for n, text in trial_context(self.run_dir, skill, skill.carried)
+            if n not in without
+        )
         while not phase.done and (until is None or phase.used < until):
             drafts = phase.ask(self.next_batch)
             if not drafts:

@@ -100,6 +100,9 @@ def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_land
         and abs(abs(o.achieved.get("turn", 0.0)) - 2 * math.pi) <= FULL_TURN_SLACK
     }
     assert len(r.trial_ids) >= recovery.MIN_FIT_LANDINGS and set(r.trial_ids) <= turned
+    # fitted over the 5 recovery hops a flip trial is judged by
+    assert r.hops == recovery.RECOVERY_HOPS and max(r.held_out) <= r.hops + 1
+    assert r.to_dict() == recovery.RecoveryModel.from_dict(r.to_dict()).to_dict()
     model = skill_model.load(hop_flip_run, "flip")
     assert f"trial_id >= {first}" in model.query
     assert all(a.trial_id >= first for a in model.anchors)

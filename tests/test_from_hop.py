@@ -240,7 +240,7 @@ def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
         chain=acro.chain_text(chain),
     )
     # the chain carries its own actions: of the models, hop's and the chained skills' R only
-    assert [n for n, _ in spec.context] == ["hop", "recovery-hop-flip"]
+    assert [n for n, _ in spec.context] == ["hop", "recovery-flip", "recovery-hop-flip"]
     out = acro.run_trial(Simulator(c1, timestep=DEFAULT_TIMESTEP), spec)
     assert out.achieved["skills"] == 2
     assert out.achieved["landed"] >= 1 and "length_1" in out.achieved  # the flip from rest

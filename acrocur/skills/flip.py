@@ -1,6 +1,7 @@
 """Flip: from rest, one action throws the figure through a full turn onto its foot; then
-``RECOVERY_HOPS`` hops with the run's hop model, at the recovery speed R(s) of the landing
-(the stages: ``skills/sequence.py``).
+``RECOVERY_HOPS`` recovery hops: with the run's hop model at the recovery speed R(s) of the
+landing by the rule, until a quarter into its explore the flip's own R is fitted, and with
+that R after (``recovery.py``; the stages: ``skills/sequence.py``).
 
 The task parameter is the flip's length, from the foot at take-off to the foot at landing:
 
@@ -40,9 +41,9 @@ class Flip(Skill):
     # σ = 0.05; over a 2,000-trial flip (seed 1), scale 1.0 / 0.4 / 0.2 gave verified lengths
     # 2.16–2.45 / 1.43–2.18 / 1.75–2.10 m.
     explore_scale = 0.4
-    # A quarter into its explore, an R is fitted on the landings of the flips that hopped on
-    # so far; the rest of its trials recover with it instead of the rule (docs/decisions.md,
-    # "The flip's own recovery").
+    # A quarter into its explore, an R is fitted on its full-turn landings so far; the rest of
+    # its trials recover with it instead of the rule (docs/decisions.md, "Flip": on C1 its
+    # explore found about 45 % more successes).
     refits_recovery_at = 0.25
     recovery_skills = ("flip",)
 
