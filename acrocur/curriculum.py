@@ -267,14 +267,17 @@ class Curriculum:
         hop = skill_model.load(self.run_dir, "hop")
         library = self.gait_library(hop)
         lo, hi = hop.verified
-        # the search starts from the last recovery fitted before this one, if any
+        # The search starts from the last recovery fitted before this one over as many hops,
+        # if any. (Started from the flip's, fitted over 5 hops, C1's hop-flip R stood 20 hops
+        # from 0 and 4 % of its held-out landings, against 21 %.)
         earlier = [recovery_path(self.run_dir, n) for n in self.plan[:index]]
-        earlier = [p for p in earlier if p.is_file()]
-        start = (
-            recovery.RecoveryModel.from_dict(json.loads(earlier[-1].read_text())).transitions
-            if earlier
-            else None
-        )
+        fits = [
+            recovery.RecoveryModel.from_dict(json.loads(p.read_text()))
+            for p in earlier
+            if p.is_file()
+        ]
+        fits = [f for f in fits if f.hops == hops]
+        start = fits[-1].transitions if fits else None
         model = recovery.fit(
             self.runner,
             library,
