@@ -63,9 +63,9 @@ def recovery_speed(hop: ChainModel, landing: FigureState) -> float:
 @dataclass
 class RecoveryModel:
     """The fitted recovery: ``transitions`` (hop actions), the gait library, the ramp's
-    default ``target`` (m/s); the hops stood (of ``FIT_HOPS``) from each held-out landing;
-    the landings' trials; ``first_trial``, the id of the first trial that recovers with it;
-    ``hops``, the hops after a landing it was fitted to stand."""
+    default ``target`` (m/s); ``hops``, the hops after a landing it was fitted to stand, and
+    the hops stood (of those) from each held-out landing; the landings' trials;
+    ``first_trial``, the id of the first trial that recovers with it."""
 
     transitions: list[Action]
     gaits: GaitLibrary

@@ -331,6 +331,7 @@ def test_hop_flip_recovers_with_a_recovery_fitted_from_the_flips_landing_states(
     library = GaitLibrary.from_dict(json.loads((run / "models" / "gaits.json").read_text()))
     assert r.gaits.to_dict() == library.to_dict()
     assert len(r.transitions) == recovery.TRANSITIONS
+    assert r.hops == recovery.FIT_HOPS  # not the flip's 5: a chain hops on for longer
     lo, hi = skill_model.load(run, "hop").verified
     assert lo - 0.1 <= library.speeds[0] and library.learned_top <= hi + 0.1
     assert library.speeds == sorted(library.speeds)
