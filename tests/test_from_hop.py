@@ -4,6 +4,7 @@ all on the real MuJoCo, a real log and real DuckDB."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -254,14 +255,20 @@ def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
     assert stored.chain == spec.chain and stored_out.failure == out.failure
 
 
-def test_an_acrobatics_query_without_a_verified_skill_to_chain_is_refused(hop_flip_skill_run):
-    # hop-roll was not learned here, and a run this small verifies no hop-flip box (judged
-    # within a tenth of its width): nothing to chain, and the refusal names both
-    assert not skill_model.load(hop_flip_skill_run, "hop-flip").range
+def test_an_acrobatics_query_without_a_verified_skill_to_chain_is_refused(
+    hop_flip_skill_run, tmp_path
+):
+    # hop-roll was not learned here; a copy of the run whose hop-flip verified no box has
+    # nothing to chain, and the refusal names both
+    run = tmp_path / "run"
+    shutil.copytree(hop_flip_skill_run, run)
+    model = skill_model.load(run, "hop-flip")
+    model.verified, model.reliability = None, 0.0
+    skill_model.save(run, model)
     with pytest.raises(RunError, match="no hop-flip or hop-roll model with a verified range"):
-        learning.query_chain(hop_flip_skill_run, 5)
+        learning.query_chain(run, 5)
     with pytest.raises(RunError, match="--seed"):
-        learning.query_chain(hop_flip_skill_run, None)
+        learning.query_chain(run, None)
 
 
 def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
