@@ -36,7 +36,9 @@ def build(run_dir: Path) -> dict[str, Any]:
         entry["successes"] += int(ok or 0)
     for name in doc["skills"]:
         if name not in skills:
-            needs = SKILLS[name].needs if name in SKILLS else ()
+            # the needed skills that have no verified range (acrobatics: one of hop-flip and
+            # hop-roll is enough, so a run with hop and flip verified names those two only)
+            needs = SKILLS[name].lacking(lambda n: _verified(run_dir, n)) if name in SKILLS else ()
             skills[name] = {
                 "trials": {},
                 "total": 0,
@@ -92,6 +94,14 @@ def _session_wall(con, sessions: list[dict[str, Any]]) -> float | None:
         if last is not None:
             wall += (last - start).total_seconds()
     return wall
+
+
+def _verified(run_dir: Path, name: str) -> bool:
+    """Whether the run has a ``name`` model with a verified range."""
+    try:
+        return skill_model.load(run_dir, name).verified is not None
+    except skill_model.ModelError:
+        return False
 
 
 def _paper(name: str) -> dict[str, list[float]]:

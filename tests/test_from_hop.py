@@ -269,6 +269,18 @@ def test_an_acrobatics_query_without_a_verified_skill_to_chain_is_refused(
         learning.query_chain(run, 5)
     with pytest.raises(RunError, match="--seed"):
         learning.query_chain(run, None)
+    # planned with hop-roll and acrobatics, the report names what acrobatics lacks: not hop
+    # and flip, which verified ranges
+    toml = run / "run.toml"
+    planned = toml.read_text()
+    assert '    "hop-flip",\n]' in planned
+    toml.write_text(
+        planned.replace(
+            '    "hop-flip",\n]', '    "hop-flip",\n    "hop-roll",\n    "acrobatics",\n]'
+        )
+    )
+    acrobatics = report.build(run)["skills"]["acrobatics"]
+    assert acrobatics["status"] == "not attempted: needs hop-flip, hop-roll"
 
 
 def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):

@@ -100,13 +100,14 @@ class Skill(ABC):
             return None
         return self.model_of(spec, name)
 
-    def lacking(self, verified) -> list[str]:
+    @classmethod
+    def lacking(cls, verified) -> list[str]:
         """The needed skills whose missing verified range keeps this one from running, given
         ``verified(name)``: every one of ``needs`` but ``needs_any``, and those too where none
         of them has one."""
-        out = [n for n in self.needs if n not in self.needs_any and not verified(n)]
-        if self.needs_any and not any(verified(n) for n in self.needs_any):
-            out += list(self.needs_any)
+        out = [n for n in cls.needs if n not in cls.needs_any and not verified(n)]
+        if cls.needs_any and not any(verified(n) for n in cls.needs_any):
+            out += list(cls.needs_any)
         return out
 
     def bind(self, context: tuple[tuple[str, str], ...]) -> None:
