@@ -226,6 +226,11 @@ class NearestModel:
     def answer(self, request: dict[str, float]) -> Action:
         return self.nearest(request).action
 
+    def add(self, point: Point) -> None:
+        """Take one more success (a later trial than every point's)."""
+        self.points.append(point)
+        self.__post_init__()
+
     def approach(self, request: dict[str, float]) -> dict[str, float]:
         """The initial conditions to run the answer from: the nearest point's."""
         point = self.nearest(request)

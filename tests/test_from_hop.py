@@ -434,6 +434,42 @@ def test_points_spread_thin_still_get_a_validation_box_where_they_are_dense(c1):
     assert box["height"][0] < 1.62 and box["height"][1] > 1.5
 
 
+def test_the_nearest_model_is_densified_before_it_is_validated(c1, hop_flip_skill_run):
+    """The first half of the generalize trials vary a point's action a little, from that
+    point's own hop speed; their successes in new cells became points. The rest replay a point
+    exactly, as a query does."""
+    from acrocur.experience_log import read_batches
+    from acrocur.phases.generalize_nearest import DENSIFY_SHARE, DENSIFY_SIGMA
+
+    model = skill_model.load(hop_flip_skill_run, "hop-flip")
+    trials = [
+        (s, o)
+        for specs, outs in read_batches(hop_flip_skill_run).values()
+        for s, o in zip(specs, outs, strict=True)
+        if s.skill == "hop-flip" and s.phase == "generalize"
+    ]
+    n = int(DENSIFY_SHARE * len(trials))
+    assert model.validation["densifying_trials"] == n
+    assert model.validation["trials"] == len(trials) - n
+    space = make_skill("hop-flip", c1).space
+    units = {p.trial_id: space.to_unit(p.action) for p in model.points}
+    speeds = {p.values[0] for p in model.points}
+    densify, validate = trials[:n], trials[n:]
+    added = {p.trial_id for p in model.points} & {s.trial_id for s, _ in densify}
+    assert len(added) == model.validation["points_added"]
+    assert all(o.success for s, o in densify if s.trial_id in added)
+    for s, _ in densify:
+        # a small step from one point (one earlier than it), run from that point's hop speed
+        x = space.to_unit(s.action)
+        nearest = min(
+            (t for t in units if t < s.trial_id), key=lambda t: np.abs(units[t] - x).max()
+        )
+        assert np.abs(units[nearest] - x).max() <= 6 * DENSIFY_SIGMA
+        assert s.init["speed"] in speeds
+    actions = {p.action for p in model.points}
+    assert validate and all(s.action in actions for s, _ in validate)
+
+
 def test_the_hops_before_a_hop_flip_are_hops_at_its_speed(hop_flip_skill_run):
     """The five hops start on the gait at αv, from its landing, and hold it: the COM speed
     over them is the speed asked (from rest, five hops reached about 0.5 m/s whatever αv)."""

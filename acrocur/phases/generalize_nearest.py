@@ -16,7 +16,16 @@
    the requests, and successes dense in a small part of a wide span (hop-roll on C1 with a
    600 N·m hip: a few far outliers) fell inside one cut: no box qualified, all 900 trials were
    asked over the whole span, 120 succeeded, and nothing was verified.
-3. **Validate** (the phase's whole budget; the paper spends none here, see docs/decisions.md):
+3. **Densify** (the first ``DENSIFY_SHARE`` of the phase's budget): a request drawn in the box
+   that no point covers within ``BOX_TOLERANCE`` of its width gets a small variation of its
+   nearest point's action, from that point's initial conditions; a success in an empty cell
+   becomes a point, and the box is chosen again over the points the model has then. A
+   validation trial replays a stored success exactly, so it adds no point; the spec's bar of
+   a tenth of the box's width needs points about as dense as that everywhere in it. Measured
+   on C1 (seed 1's whole-curriculum log, 1,200 hop-flip trials by hand, one phase seed): the
+   model gained 81 points and verified 0.20–0.35 m/s, 0.96–2.32 m and 1.32–1.59 m at 91 %,
+   against 0.20–0.24 m/s, 1.22–2.02 m and 1.35–1.46 m with the whole budget validating.
+4. **Validate** (the rest of the budget; the paper spends none here, see docs/decisions.md):
    uniform random requests inside that box. The verified box is the widest inside it in which at
    least ``RELIABILITY`` of them succeeded within ``BOX_TOLERANCE`` of its own width in each
    task parameter (spec §9: "within 10 % of that range's width of the request"), and the
@@ -49,6 +58,9 @@ COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, whe
 COVER_SAMPLES = 4000
 CUTS = 9  # candidate box edges per parameter: quantiles of the requests
 MIN_INSIDE = 20  # requests a box must hold to be judged
+DENSIFY_SHARE = 0.5  # of the phase's budget, spent adding successes where the box lacks them
+DENSIFY_SIGMA = 0.01  # step of a densifying variation, in the action's unit cube
+DENSIFY_DRAWS = 8  # requests drawn per densifying trial, to find one no point covers
 
 
 @dataclass(frozen=True)
@@ -75,7 +87,11 @@ class GeneralizeNearest(Phase):
         self.skill = skill
         self.params = (*skill.init_params, *skill.task_params)
         self.tol = {k: skill.tolerance[k] for k in self.params}
+        self._cells: set[tuple[int, ...]] = set()
         self.model = self._thin(candidates, query) if candidates else None
+        self.densify_n = int(DENSIFY_SHARE * budget)
+        self.added = 0  # successes the densifying trials added to the model
+        self._asked_densify = False
         # per validation trial: the request (all parameters), whether it succeeded, and the
         # error of each task parameter (m; inf where it was not achieved)
         self.results: list[tuple[tuple[float, ...], bool, tuple[float, ...]]] = []
@@ -89,10 +105,9 @@ class GeneralizeNearest(Phase):
 
     def _thin(self, candidates: Sequence[Candidate], query: str) -> NearestModel:
         cells: dict[tuple[int, ...], Candidate] = {}
-        width = np.array([THIN * self.tol[k] for k in self.params])
         for c in sorted(candidates, key=lambda c: (c.spread, c.trial_id)):
-            key = tuple(np.floor(np.array(c.values) / width).astype(int).tolist())
-            cells.setdefault(key, c)
+            cells.setdefault(self._cell(c.values), c)
+        self._cells = set(cells)
         points = [Point(c.values, c.action, c.trial_id) for c in cells.values()]
         return NearestModel(
             self.skill.name,
@@ -103,6 +118,10 @@ class GeneralizeNearest(Phase):
             tolerance=dict(self.tol),
             init_params=self.skill.init_params,
         )
+
+    def _cell(self, values) -> tuple[int, ...]:
+        width = np.array([THIN * self.tol[k] for k in self.params])
+        return tuple(np.floor(np.array(values) / width).astype(int).tolist())
 
     def _covered_box(self) -> dict[str, tuple[float, float]]:
         """The widest box in which the points cover ≥ COVERAGE of random requests (no trials):
@@ -147,11 +166,23 @@ class GeneralizeNearest(Phase):
                 return box
         return span
 
+    @property
+    def densifying(self) -> bool:
+        return self.used < self.densify_n
+
     def ask(self, batch: int) -> list[Draft]:
         rng = self.rng(batch)
-        n = min(ROUND, self.remaining)
+        self._asked_densify = self.densifying
+        if self._asked_densify:
+            drafts = self._densify(rng, min(ROUND, self.densify_n - self.used))
+            if drafts:
+                return drafts
+            # the points cover the box already: validate in the box they cover now
+            self.densify_n, self._asked_densify = self.used, False
+            self.box = self._covered_box()
         lo = np.array([self.box[k][0] for k in self.params])
         hi = np.array([self.box[k][1] for k in self.params])
+        n = min(ROUND, self.remaining)
         drafts = []
         for u in rng.uniform(lo, hi, size=(n, len(self.params))):
             values = {k: float(v) for k, v in zip(self.params, u, strict=True)}
@@ -160,7 +191,47 @@ class GeneralizeNearest(Phase):
             drafts.append(Draft(self.model.answer(values), init=init, request=values))
         return drafts
 
+    def _densify(self, rng: np.random.Generator, n: int) -> list[Draft]:
+        """Variations of the points nearest requests in the box that no point covers within
+        ``BOX_TOLERANCE`` of its width: a success lands near its point (on C1, a step of 0.01
+        in the unit cube from a hop-flip's point succeeds in 12 of 40 trials, 0.02 m and
+        0.003 m from it in median), where the validation's requests would find none."""
+        space = self.skill.space
+        lo = np.array([self.box[k][0] for k in self.params])
+        hi = np.array([self.box[k][1] for k in self.params])
+        task = [self.params.index(k) for k in self.skill.task_params]
+        allowed = BOX_TOLERANCE * (hi - lo)[task]
+        drafts = []
+        for q in rng.uniform(lo, hi, size=(n * DENSIFY_DRAWS, len(self.params))):
+            if len(drafts) == n:
+                break
+            request = {k: float(v) for k, v in zip(self.params, q, strict=True)}
+            point = self.model.nearest(request)
+            if (np.abs(np.array(point.values)[task] - q[task]) <= allowed).all():
+                continue  # covered already
+            x = space.to_unit(point.action)
+            x = np.clip(x + rng.normal(0.0, DENSIFY_SIGMA, size=x.shape), 0.0, 1.0)
+            drafts.append(
+                Draft(space.from_unit(x), init=self.model.approach(request), request=request)
+            )
+        return drafts
+
     def _tell(self, specs: Sequence[TrialSpec], outcomes: Sequence[TrialOutcome]) -> None:
+        if self._asked_densify:
+            for spec, out in zip(specs, outcomes, strict=True):
+                if not out.success:
+                    continue
+                values = tuple(
+                    spec.init[k] if k in self.skill.init_params else out.achieved[k]
+                    for k in self.params
+                )
+                if self._cell(values) not in self._cells:
+                    self._cells.add(self._cell(values))
+                    self.model.add(Point(values, spec.action, spec.trial_id))
+                    self.added += 1
+            if not self.densifying:
+                self.box = self._covered_box()  # asked again over the points it has now
+            return
         for spec, out in zip(specs, outcomes, strict=True):
             errors = tuple(
                 abs(out.achieved.get(k, np.inf) - spec.request[k]) for k in self.skill.task_params
@@ -202,6 +273,8 @@ class GeneralizeNearest(Phase):
             if box
             else {},
             "points": len(m.points),
+            "densifying_trials": self.densify_n,
+            "points_added": self.added,
         }
 
 
