@@ -217,29 +217,28 @@ class Curriculum:
         search_budget = budget - generalize_budget
         found = self.found.setdefault(skill.name, [])
         achieve_used = 0
-        # A skill that fits its own R mid-explore runs without it before (on a resume too,
-        # where the R is on disk already)
+        # A skill that fits its own R mid-explore runs with the R it had before (none: the
+        # rule) until then, on a resume too, where its own R is on disk already.
         refits = skill.refits_recovery_at is not None and round_ == 0
-        before_fit = (f"recovery-{skill.name}",) if refits else ()
+        own = not refits
         if round_ == 0 or not found:
             # Achieve may use the whole search budget: without a first success there is
             # nothing to explore. It stops at that success, mostly within a few dozen trials.
             achieve = Achieve(skill, seed=seed(0), budget=search_budget)
-            self.drive(skill, achieve, without=before_fit)
+            self.drive(skill, achieve, own_recovery=own)
             achieve_used, starts = achieve.used, list(achieve.successes)
         else:
             starts = list(found)
         explore = Explore(skill, seed=seed(1), budget=search_budget - achieve_used, starts=starts)
         if refits:
-            # the first part with the rule, then an R fitted on its landings for the rest
+            # the first part with the R it had, then one fitted on its own landings for the rest
             until = int(explore.budget * skill.refits_recovery_at)
-            self.drive(skill, explore, until=until, without=before_fit)
+            self.drive(skill, explore, until=until, own_recovery=False)
             # Fitted on every full-turn landing, to stand the trial's own recovery hops: it is
-            # to recover the flips the rule lets fall (docs/decisions.md, "Flip").
+            # to recover what the R before let fall (docs/decisions.md, "Flip", "Hop-roll").
             landings = recovery_landings(self.run_dir, turned=skill.name)
             if len(landings) >= recovery.MIN_FIT_LANDINGS:
-                self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS)
-                skill.bind(trial_context(self.run_dir, skill))
+                self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)
         self.drive(skill, explore)
         generalize = generalize_phase(
             skill, self.run_dir, seed=seed(2), budget=budget - achieve_used - explore.used
@@ -256,28 +255,32 @@ class Curriculum:
         index: int,
         landings: Sequence[tuple[int, FigureState]] | None = None,
         hops: int = recovery.FIT_HOPS,
+        own: bool = False,
     ) -> None:
         """Fit the recovery for ``skill``'s trials from ``landings`` (default: the landing
         states of the log's successes), to stand ``hops`` hops, once: a resumed run finds it in
-        models/. On the gait library of the run's hop model (built once, models/gaits.json).
-        Simulation outside the trials, on the runner's workers."""
-        path = recovery_path(self.run_dir, skill.name)
+        models/. ``own``: the one fitted mid-explore from the skill's own landings, which
+        supersedes the one fitted before it. On the gait library of the run's hop model (built
+        once, models/gaits.json). Simulation outside the trials, on the runner's workers."""
+        path = recovery_path(self.run_dir, skill.name, own=own)
         if path.is_file():
             return
         hop = skill_model.load(self.run_dir, "hop")
         library = self.gait_library(hop)
         lo, hi = hop.verified
-        # The search starts from the last recovery fitted before this one over as many hops,
-        # if any. (Started from the flip's, fitted over 5 hops, C1's hop-flip R stood 20 hops
-        # from 0 and 4 % of its held-out landings, against 21 %.)
-        earlier = [recovery_path(self.run_dir, n) for n in self.plan[:index]]
-        fits = [
-            recovery.RecoveryModel.from_dict(json.loads(p.read_text()))
+        # The search may start from any R fitted before this one (recovery.fit scores them)
+        earlier = [
+            p
+            for n in self.plan[:index]
+            for p in (recovery_path(self.run_dir, n), recovery_path(self.run_dir, n, own=True))
+        ]
+        if own:
+            earlier.append(recovery_path(self.run_dir, skill.name))
+        starts = [
+            recovery.RecoveryModel.from_dict(json.loads(p.read_text())).transitions
             for p in earlier
             if p.is_file()
         ]
-        fits = [f for f in fits if f.hops == hops]
-        start = fits[-1].transitions if fits else None
         model = recovery.fit(
             self.runner,
             library,
@@ -285,7 +288,7 @@ class Curriculum:
             (lo + hi) / 2,
             recovery_landings(self.run_dir) if landings is None else landings,
             seed=(self.seed, index, RECOVERY_FIT_SEED),
-            start=start,
+            starts=starts,
             hops=hops,
             progress=lambda g, n, s: self.progress(
                 skill.name, f"recovery {g}/{n}", self.next_trial, self.successes
@@ -304,15 +307,13 @@ class Curriculum:
         return library
 
     def drive(
-        self, skill: Skill, phase: Phase, until: int | None = None, without: Sequence[str] = ()
+        self, skill: Skill, phase: Phase, until: int | None = None, own_recovery: bool = True
     ) -> None:
         """Run ``phase`` to its end, or until it has used ``until`` trials (at a batch's end);
-        its trials carry the skill's context but the models named in ``without``."""
-        context = tuple(
-            (n, text)
-            for n, text in trial_context(self.run_dir, skill, skill.carried)
-            if n not in without
-        )
+        its trials carry the skill's context, with the R fitted for it before its own one where
+        not ``own_recovery``. The skill is bound to that context."""
+        context = trial_context(self.run_dir, skill, skill.carried, own_recovery=own_recovery)
+        skill.bind(context)
         while not phase.done and (until is None or phase.used < until):
             drafts = phase.ask(self.next_batch)
             if not drafts:
@@ -363,10 +364,11 @@ class Curriculum:
 
 
 def trial_context(
-    run_dir: Path, skill: Skill, names: Sequence[str] | None = None
+    run_dir: Path, skill: Skill, names: Sequence[str] | None = None, *, own_recovery: bool = True
 ) -> tuple[tuple[str, str], ...]:
     """The frozen models of the skills ``skill`` needs (or of ``names`` among them), read from
-    the run's models."""
+    the run's models, and the R fitted for each of its ``recovery_skills``: the latest, but for
+    ``skill``'s own where not ``own_recovery`` (the one it had before its own, if any)."""
     context = []
     for name in skill.needs if names is None else names:
         try:
@@ -384,16 +386,29 @@ def trial_context(
             raise CurriculumError(f"{skill.name} needs {name}, whose model has no verified range")
         context.append((name, model_text(model.to_dict())))
     for name in skill.recovery_skills:
-        path = recovery_path(run_dir, name)
-        if path.is_file():
+        if name == skill.name and not own_recovery:
+            path = recovery_path(run_dir, name)
+            path = path if path.is_file() else None
+        else:
+            path = fitted_recovery_path(run_dir, name)
+        if path is not None:
             context.append((f"recovery-{name}", model_text(json.loads(path.read_text()))))
     return tuple(context)
 
 
-def recovery_path(run_dir: Path, skill: str) -> Path:
-    """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials (before it was learned,
-    or a flip's, a quarter into its explore)."""
-    return skill_model.model_path(run_dir, f"recovery-{skill}")
+def recovery_path(run_dir: Path, skill: str, *, own: bool = False) -> Path:
+    """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials before it was learned;
+    with ``own``, RUN/models/recovery-SKILL-own.json: the one fitted from its own landings, part
+    way into its explore (flip, hop-roll), for the rest of its trials."""
+    return skill_model.model_path(run_dir, f"recovery-{skill}" + ("-own" if own else ""))
+
+
+def fitted_recovery_path(run_dir: Path, skill: str) -> Path | None:
+    """The latest R fitted for a skill's trials: its own where it has one; None if none is."""
+    for path in (recovery_path(run_dir, skill, own=True), recovery_path(run_dir, skill)):
+        if path.is_file():
+            return path
+    return None
 
 
 # The landing that ends a skill's own stage, per skill whose trials recover after it.
@@ -472,10 +487,10 @@ def load_candidates(run_dir: Path, query: str) -> list[Candidate]:
 
 
 def own_recovery_start(run_dir: Path, skill: Skill) -> int:
-    """The first trial id that recovered with the R fitted for ``skill`` itself; 0 where it
-    has none (its trials recover by the rule, or with another skill's R)."""
-    path = recovery_path(run_dir, skill.name)
-    if skill.name not in skill.recovery_skills or not path.is_file():
+    """The first trial id that recovered with the latest R fitted for ``skill`` itself; 0 where
+    it has none (its trials recover by the rule, or with another skill's R)."""
+    path = fitted_recovery_path(run_dir, skill.name)
+    if skill.name not in skill.recovery_skills or path is None:
         return 0
     return int(json.loads(path.read_text()).get("first_trial", 0))
 

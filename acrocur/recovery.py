@@ -179,21 +179,20 @@ def fit(
     landings: Sequence[tuple[int, FigureState]],
     *,
     seed: tuple[int, ...],
-    start: Sequence[Action] | None = None,
+    starts: Sequence[Sequence[Action]] = (),
     hops: int = FIT_HOPS,
     progress=None,
 ) -> RecoveryModel:
     """The transition hops, by CMA-ES in the hop's unit cube ``space``, that stand most hops
     (of ``hops``) over every other of ``FIT_STATES * 2`` landings drawn evenly from
-    ``landings``; scored on the rest. The search starts at ``start`` (an earlier fit's
-    transitions) or else at the library's fastest gait's action, hopped twice. ``runner``
-    evaluates the candidates (``runner.map``)."""
+    ``landings``; scored on the rest. The search starts at whichever of the library's fastest
+    gait's action hopped twice and ``starts`` (earlier fits' transitions) stands most hops on
+    the landings it is fitted on. ``runner`` evaluates the candidates (``runner.map``)."""
     picked = list(landings)
     if len(picked) > 2 * FIT_STATES:
         picked = [picked[i] for i in np.linspace(0, len(picked) - 1, 2 * FIT_STATES).astype(int)]
     train, held = [s for _, s in picked[0::2]], [s for _, s in picked[1::2]]
     fastest = gaits.action(np.array(library.p[-1]))
-    x0 = np.concatenate([space.to_unit(a) for a in (start or [fastest] * TRANSITIONS)])
     dim = space.dim
 
     def model_of(x: np.ndarray) -> RecoveryModel:
@@ -201,7 +200,21 @@ def fit(
         moves = [space.from_unit(x[i * dim : (i + 1) * dim]) for i in range(TRANSITIONS)]
         return RecoveryModel(moves, library, target, trial_ids=[t for t, _ in picked], hops=hops)
 
-    best = (math.inf, x0)
+    candidates = [
+        np.concatenate([space.to_unit(a) for a in moves])
+        for moves in ([fastest] * TRANSITIONS, *starts)
+    ]
+    x0 = candidates[0]
+    if train and len(candidates) > 1:
+        # An earlier fit is a start only where it stands these landings better: on C1 the
+        # hop-flip's 20-hop fit, started from the flip's 5-hop one, stood 20 hops from 0 and 4 %
+        # of its held-out landings, against 21 % from the gait's action.
+        scores = runner.map(_score, [(model_of(x).to_dict(), train) for x in candidates])
+        k = int(np.argmax(scores))  # ties: the earliest
+        best = (-scores[k], candidates[k])
+    else:
+        best = (math.inf, x0)
+    x0 = best[1]
     if train:
         es = cmaes.start(x0, FIT_SIGMA, FIT_POPSIZE, seed)
         for generation in range(FIT_GENERATIONS):

@@ -77,7 +77,7 @@ def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_land
     (an anchor that hopped on after the rule may fall after the R)."""
     from acrocur import recovery
 
-    path = curriculum.recovery_path(hop_flip_run, "flip")
+    path = curriculum.recovery_path(hop_flip_run, "flip", own=True)
     r = recovery.RecoveryModel.from_dict(json.loads(path.read_text()))
     batches = read_batches(hop_flip_run)
     flips = [

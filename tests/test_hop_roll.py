@@ -1,0 +1,87 @@
+"""The hop-roll on real models: its first trials recover with the R fitted before it, from the
+flips' landings; a quarter into its explore it fits its own from its rolls' landings, which the
+rest of its trials recover with and its model is built from; a resume replays both."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from conftest import learn_small
+
+from acrocur import curriculum, recovery, skill_model
+from acrocur.experience_log import connect, model_text, read_batches
+from acrocur.skills.sequence import FULL_TURN_SLACK
+
+PLAN = dict(skills=["hop", "flip", "hop-roll"], trials=1440)
+
+
+@pytest.fixture(scope="module")
+def hop_roll_run(tmp_path_factory):
+    """Hop (288), flip (288), then hop-roll (864 trials)."""
+    return learn_small(tmp_path_factory.mktemp("runs") / "hoproll", **PLAN)
+
+
+def _rolls(run):
+    return [
+        (s, o)
+        for specs, outs in read_batches(run).values()
+        for s, o in zip(specs, outs, strict=True)
+        if s.skill == "hop-roll"
+    ]
+
+
+def _recovery(run, **kw) -> tuple[str, recovery.RecoveryModel]:
+    text = curriculum.recovery_path(run, "hop-roll", **kw).read_text()
+    return model_text(json.loads(text)), recovery.RecoveryModel.from_dict(json.loads(text))
+
+
+def test_a_quarter_into_its_explore_the_hop_roll_fits_its_own_recovery(hop_roll_run):
+    before_text, before = _recovery(hop_roll_run)
+    own_text, own = _recovery(hop_roll_run, own=True)
+    rolls = _rolls(hop_roll_run)
+    first = own.first_trial
+    explore = [s for s, _ in rolls if s.phase == "explore"]
+    assert any(s.trial_id < first for s in explore) and any(s.trial_id >= first for s in explore)
+    # each trial carries the one R its recovery hops used: the first until its own was fitted
+    for s, _ in rolls:
+        carried = dict(s.context)["recovery-hop-roll"]
+        assert carried == (own_text if s.trial_id >= first else before_text), s.trial_id
+    # fitted on the rolls' full-turn landings before it, failed recoveries too, over 5 hops
+    turned = {
+        s.trial_id
+        for s, o in rolls
+        if s.trial_id < first
+        and abs(abs(o.achieved.get("turn", 0.0)) - 2 * math.pi) <= FULL_TURN_SLACK
+    }
+    assert len(own.trial_ids) >= recovery.MIN_FIT_LANDINGS and set(own.trial_ids) <= turned
+    assert own.hops == recovery.RECOVERY_HOPS and before.hops == recovery.FIT_HOPS
+    # the model answers with successes that recovered with its own R only
+    model = skill_model.load(hop_roll_run, "hop-roll")
+    assert f"trial_id >= {first}" in model.query
+    assert model.points and all(p.trial_id >= first for p in model.points)
+
+
+def test_later_skills_recover_from_a_roll_with_its_own_recovery(c1, hop_roll_run):
+    from acrocur.skills import make_skill
+
+    own = curriculum.recovery_path(hop_roll_run, "hop-roll", own=True)
+    assert curriculum.fitted_recovery_path(hop_roll_run, "hop-roll") == own
+    context = dict(curriculum.trial_context(hop_roll_run, make_skill("acrobatics", c1), ()))
+    assert context["recovery-hop-roll"] == model_text(json.loads(own.read_text()))
+
+
+def test_a_finished_hop_roll_run_resumes_from_its_log_alone(hop_roll_run):
+    """The trials before its own R replay with the R before it, though its own is on disk."""
+
+    def count():
+        con = connect(hop_roll_run)
+        try:
+            return con.execute("SELECT count(*), max(batch) FROM experiences").fetchall()
+        finally:
+            con.close()
+
+    before = count()
+    learn_small(hop_roll_run, **PLAN)
+    assert count() == before
