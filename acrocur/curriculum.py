@@ -235,7 +235,8 @@ class Curriculum:
             until = int(explore.budget * skill.refits_recovery_at)
             self.drive(skill, explore, until=until, own_recovery=False)
             # Fitted on every full-turn landing, to stand the trial's own recovery hops: it is
-            # to recover what the R before let fall (docs/decisions.md, "Flip", "Hop-roll").
+            # to recover what the R before let fall (docs/decisions.md: "Flip", and "Hop-roll
+            # fits its own R").
             landings = recovery_landings(self.run_dir, turned=skill.name)
             if len(landings) >= recovery.MIN_FIT_LANDINGS:
                 self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)

@@ -206,9 +206,10 @@ def fit(
     ]
     x0 = candidates[0]
     if train and len(candidates) > 1:
-        # An earlier fit is a start only where it stands these landings better: on C1 the
-        # hop-flip's 20-hop fit, started from the flip's 5-hop one, stood 20 hops from 0 and 4 %
-        # of its held-out landings, against 21 % from the gait's action.
+        # Each start scored once on the training landings: an earlier R is a start only where
+        # it stands them better (one fitted over 5 hops may not over 20), and the best start is
+        # kept if no candidate of the search beats it (docs/decisions.md, "Hop-roll fits its
+        # own R").
         scores = runner.map(_score, [(model_of(x).to_dict(), train) for x in candidates])
         k = int(np.argmax(scores))  # ties: the earliest
         best = (-scores[k], candidates[k])
