@@ -412,6 +412,23 @@ def test_a_ramp_repeats_until_its_gait_is_at_the_next_skills_speed(c1, hop_flip_
     assert all(h != h for h in seq.held[ramp_end + 1 :])  # the hops at the speed: open loop
 
 
+def test_a_verified_box_holds_forty_validation_requests_at_least():
+    """Successes only in a corner that holds about 32 of 600 requests: a box of them is found
+    where 20 requests may be judged, and none is verified where 40 must be."""
+    from acrocur.phases.generalize_nearest import MIN_VERIFIED
+
+    rng = np.random.default_rng(1)
+    params = ("speed", "length", "height")
+    paper = {"speed": (0.5, 1.9), "length": (1.2, 2.3), "height": (1.5, 1.7)}
+    x = rng.uniform(0.0, 1.0, size=(600, 3))
+    # the corner up to a box edge the search can cut at (a quantile of the requests)
+    ok = (x <= np.quantile(x, 3 / 8, axis=0)).all(axis=1)
+    assert 20 <= ok.sum() < MIN_VERIFIED
+    small = _widest_box(x, ok, params, paper, 0.9, min_inside=20)
+    assert small is not None and ok[_inside(x, small, params)].mean() >= 0.9
+    assert _widest_box(x, ok, params, paper, 0.9, min_inside=MIN_VERIFIED) is None
+
+
 def test_points_spread_thin_still_get_a_validation_box_where_they_are_dense(c1):
     """A dense block of successes among far outliers: no box of the span is 97 % covered, and
     the validation trials are asked in a box around the block, not over the whole span."""

@@ -58,6 +58,10 @@ COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, whe
 COVER_SAMPLES = 4000
 CUTS = 9  # candidate box edges per parameter: quantiles of the requests
 MIN_INSIDE = 20  # requests a box must hold to be judged
+# Validation trials a verified box must hold. Not 20: the widest of many candidate boxes is
+# picked, and one of 20 requests at 90 % is a weak claim. On C1 (seed 1) a hop-roll box
+# 0.01 m/s wide was verified on 20 requests at 95 %, and 6 of 10 random queries in it then hit.
+MIN_VERIFIED = 40
 DENSIFY_SHARE = 0.5  # of the phase's budget, spent adding successes where the box lacks them
 DENSIFY_SIGMA = 0.01  # step of a densifying variation, in the action's unit cube
 DENSIFY_DRAWS = 8  # requests drawn per densifying trial, to find one no point covers
@@ -250,7 +254,13 @@ class GeneralizeNearest(Phase):
         task = [self.params.index(k) for k in self.skill.task_params]
         errors[:, task] = np.array([e for _, _, e in self.results]).reshape(len(x), len(task))
         box = _widest_box(
-            x, success, self.params, self.skill.paper_range, RELIABILITY, errors=errors
+            x,
+            success,
+            self.params,
+            self.skill.paper_range,
+            RELIABILITY,
+            errors=errors,
+            min_inside=MIN_VERIFIED,
         )
         if box is None:
             m.verified, m.reliability = None, 0.0
@@ -302,12 +312,14 @@ def _widest_box(
     share: float,
     cuts_from: np.ndarray | None = None,
     errors: np.ndarray | None = None,
+    min_inside: int = MIN_INSIDE,
 ) -> dict[str, tuple[float, float]] | None:
     """The widest box (volume in units of the paper's ranges), edges at quantiles of
     ``cuts_from`` (default ``x``), in which at least ``share`` of the rows of ``x`` inside it
-    are ``ok``; None if there is none. With ``errors`` (per row and parameter), a row counts
-    as ok only where each error is within ``BOX_TOLERANCE`` of the candidate box's width."""
-    if len(x) < MIN_INSIDE:
+    are ``ok``, of boxes holding ``min_inside`` rows at least; None if there is none. With
+    ``errors`` (per row and parameter), a row counts as ok only where each error is within
+    ``BOX_TOLERANCE`` of the candidate box's width."""
+    if len(x) < min_inside:
         return None
     cuts_from = x if cuts_from is None else cuts_from
     per_dim = []  # for each parameter: (edge pairs, inside matrix, normalised widths)
@@ -324,7 +336,7 @@ def _widest_box(
             continue
         mask = np.logical_and.reduce([per_dim[d][1][j] for d, j in enumerate(combo)])
         n = int(mask.sum())
-        if n < MIN_INSIDE:
+        if n < min_inside:
             continue
         good = ok[mask]
         if errors is not None:
