@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -9,6 +10,19 @@ import pytest
 from acrocur import learning, morphology
 
 SMALL_RUN = dict(morphology="C1", trials=240, skills=["hop"], seed=3, timestep=None)
+
+
+def full_turns_before(trials, first: int) -> set[int]:
+    """Ids of the (spec, outcome) ``trials`` before trial ``first`` that turned the figure
+    once (within the full-turn slack): the landings a skill's own R is fitted on."""
+    from acrocur.skills.sequence import FULL_TURN_SLACK
+
+    return {
+        s.trial_id
+        for s, o in trials
+        if s.trial_id < first
+        and abs(abs(o.achieved.get("turn", 0.0)) - 2 * math.pi) <= FULL_TURN_SLACK
+    }
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import json
 import math
 
 import pytest
-from conftest import learn_small
+from conftest import full_turns_before, learn_small
 
 from acrocur import curriculum, replay, skill_model
 from acrocur.experience_log import CONTEXTS, connect, model_text, read_batches
@@ -93,12 +93,7 @@ def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_land
     for s, _ in flips:
         names = [n for n, _ in s.context]
         assert ("recovery-flip" in names) == (s.trial_id >= first), s.trial_id
-    turned = {
-        s.trial_id
-        for s, o in flips
-        if s.trial_id < first
-        and abs(abs(o.achieved.get("turn", 0.0)) - 2 * math.pi) <= FULL_TURN_SLACK
-    }
+    turned = full_turns_before(flips, first)
     assert len(r.trial_ids) >= recovery.MIN_FIT_LANDINGS and set(r.trial_ids) <= turned
     # fitted over the 5 recovery hops a flip trial is judged by
     assert r.hops == recovery.RECOVERY_HOPS and max(r.held_out) <= r.hops + 1

@@ -5,14 +5,12 @@ rest of its trials recover with and its model is built from; a resume replays bo
 from __future__ import annotations
 
 import json
-import math
 
 import pytest
-from conftest import learn_small
+from conftest import full_turns_before, learn_small
 
 from acrocur import curriculum, recovery, skill_model
 from acrocur.experience_log import connect, model_text, read_batches
-from acrocur.skills.sequence import FULL_TURN_SLACK
 
 PLAN = dict(skills=["hop", "flip", "hop-roll"], trials=1440)
 
@@ -49,12 +47,7 @@ def test_a_quarter_into_its_explore_the_hop_roll_fits_its_own_recovery(hop_roll_
         carried = dict(s.context)["recovery-hop-roll"]
         assert carried == (own_text if s.trial_id >= first else before_text), s.trial_id
     # fitted on the rolls' full-turn landings before it, failed recoveries too, over 5 hops
-    turned = {
-        s.trial_id
-        for s, o in rolls
-        if s.trial_id < first
-        and abs(abs(o.achieved.get("turn", 0.0)) - 2 * math.pi) <= FULL_TURN_SLACK
-    }
+    turned = full_turns_before(rolls, first)
     assert len(own.trial_ids) >= recovery.MIN_FIT_LANDINGS and set(own.trial_ids) <= turned
     assert own.hops == recovery.RECOVERY_HOPS and before.hops == recovery.FIT_HOPS
     # the model answers with successes that recovered with its own R only
