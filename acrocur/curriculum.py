@@ -426,7 +426,8 @@ def recovery_landings(run_dir: Path, turned: str | None = None) -> list[tuple[in
     2.20-3.13 m long, hop-roll -0.10-0.52 m, against 1.63-2.27 and 0.83-1.50).
 
     With ``turned`` (a skill's name), that skill's landings after a full turn instead, the
-    failed recoveries too: the flip's own R, fitted to recover what the rule did not."""
+    failed recoveries too: a skill's own R (flip, hop-roll), fitted to recover what the R
+    before it did not."""
     which = " OR ".join(
         f"(e.skill = '{name}' AND l.landing = {k})" for name, k in SKILL_LANDING.items()
     )

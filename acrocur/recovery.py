@@ -6,12 +6,12 @@ Two forms:
   from (the flip's first trials): the hop model's action at the speed nearest the landing's own
   forward COM speed, within its verified range, so the first hop neither brakes nor pushes much;
 - the **fitted recovery** (:class:`RecoveryModel`), learned from the landing states in the log
-  (:func:`fit`): a quarter into the flip's explore from the flips' own full-turn landings, and
-  before each later skill from the successes' landings. A flip lands at 2.5–3 m/s with the hip
-  bent far forward and the figure still turning, far from the landing of any hop gait, and no
-  one hop speed recovers most such landings (an R of that kind, the best of 10 hop speeds by the
-  landing's 5 nearest fitted states, recovered 12 of 150 flip landings on C1 for five hops). So
-  R is a short controller instead:
+  (:func:`fit`): before each skill after the flip from the successes' landings, and a quarter
+  into the flip's and the hop-roll's explore from their own full-turn landings. A flip lands
+  at 2.5–3 m/s with the hip bent far forward and the figure still turning, far from the landing
+  of any hop gait, and no one hop speed recovers most such landings (an R of that kind, the
+  best of 10 hop speeds by the landing's 5 nearest fitted states, recovered 12 of 150 flip
+  landings on C1 for five hops). So R is a short controller instead:
 
   1. ``TRANSITIONS`` fixed transition hops, learned by CMA-ES over a sample of the log's
      landing states to maximise the hops stood after them;
@@ -51,7 +51,7 @@ FIT_HOPS = 20  # hops after the landing a candidate is scored over
 FIT_GENERATIONS = 40
 FIT_POPSIZE = 12
 FIT_SIGMA = 0.1  # unit-cube step of the CMA-ES over the transition hops
-MIN_FIT_LANDINGS = 8  # landings a skill's own R is fitted from at least, mid-explore (a flip)
+MIN_FIT_LANDINGS = 8  # landings a skill's own R is fitted from at least, mid-explore
 
 
 def recovery_speed(hop: ChainModel, landing: FigureState) -> float:
@@ -204,7 +204,7 @@ def fit(
         np.concatenate([space.to_unit(a) for a in moves])
         for moves in ([fastest] * TRANSITIONS, *starts)
     ]
-    x0 = candidates[0]
+    best = (math.inf, candidates[0])
     if train and len(candidates) > 1:
         # Each start scored once on the training landings: an earlier R is a start only where
         # it stands them better (one fitted over 5 hops may not over 20), and the best start is
@@ -213,11 +213,8 @@ def fit(
         scores = runner.map(_score, [(model_of(x).to_dict(), train) for x in candidates])
         k = int(np.argmax(scores))  # ties: the earliest
         best = (-scores[k], candidates[k])
-    else:
-        best = (math.inf, x0)
-    x0 = best[1]
     if train:
-        es = cmaes.start(x0, FIT_SIGMA, FIT_POPSIZE, seed)
+        es = cmaes.start(best[1], FIT_SIGMA, FIT_POPSIZE, seed)
         for generation in range(FIT_GENERATIONS):
             xs = [np.asarray(x) for x in es.ask()]
             scores = runner.map(_score, [(model_of(x).to_dict(), train) for x in xs])

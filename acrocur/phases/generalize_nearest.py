@@ -229,8 +229,9 @@ class GeneralizeNearest(Phase):
                     spec.init[k] if k in self.skill.init_params else out.achieved[k]
                     for k in self.params
                 )
-                if self._cell(values) not in self._cells:
-                    self._cells.add(self._cell(values))
+                cell = self._cell(values)
+                if cell not in self._cells:
+                    self._cells.add(cell)
                     self.model.add(Point(values, spec.action, spec.trial_id))
                     self.added += 1
             if not self.densifying:
