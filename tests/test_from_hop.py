@@ -3,6 +3,7 @@ all on the real MuJoCo, a real log and real DuckDB."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import shutil
 
@@ -20,7 +21,14 @@ from acrocur.curriculum import (
 )
 from acrocur.experience_log import connect, read_trial
 from acrocur.model import DEFAULT_TIMESTEP
-from acrocur.phases.generalize_nearest import _inside, _judged, _widest_box
+from acrocur.phases.generalize_nearest import (
+    BOX_TOLERANCE,
+    CUTS,
+    MIN_INSIDE,
+    _inside,
+    _judged,
+    _widest_box,
+)
 from acrocur.run_folder import RunError
 from acrocur.simulator import Simulator
 from acrocur.skill_model import NearestModel, Point
@@ -202,6 +210,57 @@ def test_a_verified_box_judges_its_requests_within_a_tenth_of_its_own_width():
     assert _judged(success, errors, box, params)[_inside(x, box, params)].mean() >= 0.9
     errors[:, 2] = 0.05
     assert _widest_box(x, success, params, paper, 0.9, errors=errors) is None
+
+
+def _widest_box_by_loop(x, ok, params, paper, share, errors, min_inside):
+    """The box search written as the plain loop over every box: widest first, ties to the
+    earliest in product order."""
+    per_dim = []
+    for i in range(len(params)):
+        cuts = np.unique(np.quantile(x[:, i], np.linspace(0, 1, CUTS)))
+        per_dim.append(list(itertools.combinations(cuts, 2)))
+    units = [np.ptp(paper[k]) for k in params]
+    best, best_volume = None, -1.0
+    for combo in itertools.product(*per_dim):
+        volume = float(np.prod([(b - a) / u for u, (a, b) in zip(units, combo, strict=True)]))
+        inside = np.logical_and.reduce(
+            [(x[:, i] >= a) & (x[:, i] <= b) for i, (a, b) in enumerate(combo)]
+        )
+        width = np.array([b - a for a, b in combo])
+        good = ok & (errors <= BOX_TOLERANCE * width + 1e-12).all(axis=1)
+        n = inside.sum()
+        if volume > best_volume and n >= min_inside and good[inside].sum() >= share * n:
+            best, best_volume = combo, volume
+    return None if best is None else dict(zip(params, best, strict=True))
+
+
+def test_the_box_search_finds_what_a_loop_over_every_box_finds():
+    """The search judges boxes many at a time, widest first; it must give the loop's answer,
+    ties included (values on a coarse grid give boxes of equal volume), or none as it does."""
+    rng = np.random.default_rng(3)
+    params = ("length", "height")
+    paper = {"length": (1.2, 2.3), "height": (1.5, 1.7)}
+    answers = []
+    for case in range(12):
+        x = rng.uniform([1.0, 1.3], [2.5, 1.8], size=(int(rng.integers(40, 400)), 2))
+        if case % 3 == 0:
+            x = np.round(x, 1)
+        ok = rng.random(len(x)) < rng.uniform(0.6, 1.0)
+        errors = np.abs(rng.normal(0.0, rng.uniform(0.005, 0.1), size=x.shape))
+        share, min_inside = float(rng.choice([0.5, 0.9])), int(rng.choice([20, 40]))
+        box = _widest_box(x, ok, params, paper, share, errors=errors, min_inside=min_inside)
+        assert box == _widest_box_by_loop(x, ok, params, paper, share, errors, min_inside)
+        answers.append(box is None)
+    assert 0 < sum(answers) < len(answers)  # both kinds of answer were compared
+    # A grid cut at eighths, failing along length 0.5: the widest boxes are the two of equal
+    # volume either side of it, and the first of them in product order is the answer.
+    g = np.linspace(0.0, 1.0, 17)
+    x = np.array([(a, b) for a in g for b in g])
+    ok, errors = x[:, 0] != 0.5, np.zeros_like(x)
+    unit = {"length": (0.0, 1.0), "height": (0.0, 1.0)}
+    box = _widest_box(x, ok, params, unit, 1.0, errors=errors)
+    assert box == _widest_box_by_loop(x, ok, params, unit, 1.0, errors, MIN_INSIDE)
+    assert box == {"length": (0.0, 0.375), "height": (0.0, 1.0)}
 
 
 def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(

@@ -57,6 +57,7 @@ COVERAGE = 0.97  # share of a box's requests the points must cover for it to be 
 COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, where none is met
 COVER_SAMPLES = 4000
 CUTS = 9  # candidate box edges per parameter: quantiles of the requests
+BOXES_AT_ONCE = 256  # candidate boxes _widest_box judges in one array operation
 MIN_INSIDE = 20  # requests a box must hold to be judged
 # Validation trials a verified box must hold. Not 20: the widest of many candidate boxes is
 # picked, and one of 20 requests at 90 % is a weak claim. On C1 (seed 1) a hop-roll box
@@ -319,35 +320,39 @@ def _widest_box(
     ``cuts_from`` (default ``x``), in which at least ``share`` of the rows of ``x`` inside it
     are ``ok``, of boxes holding ``min_inside`` rows at least; None if there is none. With
     ``errors`` (per row and parameter), a row counts as ok only where each error is within
-    ``BOX_TOLERANCE`` of the candidate box's width."""
+    ``BOX_TOLERANCE`` of the candidate box's width. Of boxes of equal volume, the first in the
+    order of ``itertools.product`` over each parameter's edge pairs."""
     if len(x) < min_inside:
         return None
     cuts_from = x if cuts_from is None else cuts_from
-    per_dim = []  # for each parameter: (edge pairs, inside matrix, normalised widths)
+    pairs, inside, judged, widths = [], [], [], []  # per parameter, per edge pair
     for i, k in enumerate(params):
         cuts = np.unique(np.quantile(cuts_from[:, i], np.linspace(0, 1, CUTS)))
-        pairs = list(itertools.combinations(cuts, 2))
-        inside = np.array([(x[:, i] >= a) & (x[:, i] <= b) for a, b in pairs])
+        ab = np.array(list(itertools.combinations(cuts, 2))).reshape(-1, 2)
+        rows_in = (x[:, i] >= ab[:, :1]) & (x[:, i] <= ab[:, 1:])  # (pairs, rows)
+        pairs.append(ab)
+        inside.append(rows_in)
+        if errors is None:
+            judged.append(rows_in)
+        else:  # the row inside, and its error within a tenth of the pair's width
+            tol = BOX_TOLERANCE * (ab[:, 1:] - ab[:, :1]) + 1e-12
+            judged.append(rows_in & (errors[:, i] <= tol))
         unit = np.ptp(paper[k]) if k in paper else 1.0
-        per_dim.append((pairs, inside, np.array([(b - a) / unit for a, b in pairs])))
-    best, best_volume = None, -1.0
-    for combo in itertools.product(*[range(len(p[0])) for p in per_dim]):
-        volume = float(np.prod([per_dim[d][2][j] for d, j in enumerate(combo)]))
-        if volume <= best_volume:
-            continue
-        mask = np.logical_and.reduce([per_dim[d][1][j] for d, j in enumerate(combo)])
-        n = int(mask.sum())
-        if n < min_inside:
-            continue
-        good = ok[mask]
-        if errors is not None:
-            width = np.array([np.diff(per_dim[d][0][j])[0] for d, j in enumerate(combo)])
-            good = good & _within(errors[mask], width)
-        if good.sum() >= share * n:
-            best, best_volume = combo, volume
-    if best is None:
-        return None
-    return {
-        k: tuple(float(v) for v in per_dim[d][0][j])
-        for d, (k, j) in enumerate(zip(params, best, strict=True))
-    }
+        widths.append((ab[:, 1] - ab[:, 0]) / unit)
+    # Every combination of edge pairs, widest first: the first that qualifies is the answer
+    # (a stable sort keeps product order among equal volumes)
+    volume = widths[0]
+    for w in widths[1:]:
+        volume = np.multiply.outer(volume, w)
+    shape = volume.shape
+    order = np.argsort(-volume.ravel(), kind="stable")
+    for block in range(0, len(order), BOXES_AT_ONCE):
+        combos = np.unravel_index(order[block : block + BOXES_AT_ONCE], shape)
+        mask = np.logical_and.reduce([inside[d][j] for d, j in enumerate(combos)])
+        good = ok & np.logical_and.reduce([judged[d][j] for d, j in enumerate(combos)])
+        n, n_good = mask.sum(axis=1), good.sum(axis=1)
+        hits = np.flatnonzero((n >= min_inside) & (n_good >= share * n))
+        if len(hits):
+            j = [int(c[hits[0]]) for c in combos]
+            return {k: tuple(float(v) for v in pairs[d][j[d]]) for d, k in enumerate(params)}
+    return None
