@@ -510,6 +510,29 @@ def test_points_spread_thin_still_get_a_validation_box_where_they_are_dense(c1):
     assert box["height"][0] < 1.62 and box["height"][1] > 1.5
 
 
+def test_the_box_densified_is_nearly_covered_and_the_one_validated_lies_inside_it(c1):
+    """Successes everywhere in a box but a stripe of lengths, 0.3 m wide: the box validated
+    without densifying keeps out of the stripe (it is not 97 % covered); the box densified
+    spans it (about nine tenths covered), for the densifying trials to fill."""
+    from acrocur.phases.generalize_nearest import Candidate, GeneralizeNearest
+
+    action = Action((Piece(0.1, 0.2, 50.0), Piece(0.0, 0.5, 40.0)))
+    rng = np.random.default_rng(4)
+    x = rng.uniform([0.8, 1.5, 1.5], [1.2, 2.5, 1.7], size=(5000, 3))
+    x = x[(x[:, 1] < 1.6) | (x[:, 1] > 1.9)]
+    candidates = [Candidate(i, action, tuple(map(float, v)), 0.0) for i, v in enumerate(x)]
+    skill = make_skill("hop-flip", c1)
+    validated = GeneralizeNearest(skill, seed=(0,), budget=1, candidates=candidates)
+    assert validated.densify_n == 0 and validated.densified_in is None
+    assert validated.box["length"][0] > 1.75 or validated.box["length"][1] < 1.75
+    densified = GeneralizeNearest(skill, seed=(0,), budget=64, candidates=candidates)
+    assert densified.densified_in == densified.box
+    assert densified.box["length"][0] < 1.6 and densified.box["length"][1] > 1.9
+    inside = densified._covered_box(within=densified.box)
+    for k, (lo, hi) in inside.items():
+        assert densified.box[k][0] <= lo < hi <= densified.box[k][1]
+
+
 def test_the_nearest_model_is_densified_before_it_is_validated(c1, hop_flip_skill_run):
     """The first half of the generalize trials vary a point's action a little, from that
     point's own hop speed; their successes in new cells became points. The rest replay a point
@@ -544,6 +567,14 @@ def test_the_nearest_model_is_densified_before_it_is_validated(c1, hop_flip_skil
         assert s.init["speed"] in speeds
     actions = {p.action for p in model.points}
     assert validate and all(s.action in actions for s, _ in validate)
+    # densified in the box chosen first, validated in one chosen again inside it
+    densified_in, asked_in = model.validation["densified_in"], model.validation["asked_in"]
+    for k, (lo, hi) in asked_in.items():
+        assert densified_in[k][0] <= lo < hi <= densified_in[k][1]
+    for s, _ in densify:
+        assert all(lo <= s.request[k] <= hi for k, (lo, hi) in densified_in.items())
+    for s, _ in validate:
+        assert all(lo <= s.request[k] <= hi for k, (lo, hi) in asked_in.items())
 
 
 def test_the_hops_before_a_hop_flip_are_hops_at_its_speed(hop_flip_skill_run):

@@ -16,15 +16,18 @@
    the requests, and successes dense in a small part of a wide span (hop-roll on C1 with a
    600 N·m hip: a few far outliers) fell inside one cut: no box qualified, all 900 trials were
    asked over the whole span, 120 succeeded, and nothing was verified.
-3. **Densify** (the first ``DENSIFY_SHARE`` of the phase's budget): a request drawn in the box
-   that no point covers within ``BOX_TOLERANCE`` of its width gets a small variation of its
-   nearest point's action, from that point's initial conditions; a success in an empty cell
-   becomes a point, and the box is chosen again over the points the model has then. A
-   validation trial replays a stored success exactly, so it adds no point; the spec's bar of
-   a tenth of the box's width needs points about as dense as that everywhere in it. Measured
-   on C1 (seed 1's whole-curriculum log, 1,200 hop-flip trials by hand, one phase seed): the
-   model gained 81 points and verified 0.20–0.35 m/s, 0.96–2.32 m and 1.32–1.59 m at 91 %,
-   against 0.20–0.24 m/s, 1.22–2.02 m and 1.35–1.46 m with the whole budget validating.
+3. **Densify** (the first ``DENSIFY_SHARE`` of the phase's budget), in the widest box the
+   points cover ``DENSIFY_COVERAGE`` of (not ``COVERAGE``: its holes are what these trials are
+   for): a request drawn in the box that no point covers within ``BOX_TOLERANCE`` of its width
+   gets a small variation of its nearest point's action, from that point's initial
+   conditions; a success in an empty cell becomes a point. The box to validate is then chosen
+   as in 2. over the points the model has, inside the box densified. A validation trial
+   replays a stored success exactly, so it adds no point; the spec's bar of a tenth of the
+   box's width needs points about as dense as that everywhere in it. Measured on C1 (seed 1's
+   whole-curriculum log, 1,200 hop-flip trials by hand, one phase seed): densifying the box
+   fully covered, the model gained 81 points and verified 0.20–0.35 m/s, 0.96–2.32 m and
+   1.32–1.59 m at 91 %, against 0.20–0.24 m/s, 1.22–2.02 m and 1.35–1.46 m with the whole
+   budget validating; densifying the box three quarters covered, see docs/decisions.md.
 4. **Validate** (the rest of the budget; the paper spends none here, see docs/decisions.md):
    uniform random requests inside that box. The verified box is the widest inside it in which at
    least ``RELIABILITY`` of them succeeded within ``BOX_TOLERANCE`` of its own width in each
@@ -55,6 +58,12 @@ RELIABILITY = 0.9  # the bar of spec §9
 BOX_TOLERANCE = 0.1  # a verified request's error, as a share of its box's width (spec §9)
 COVERAGE = 0.97  # share of a box's requests the points must cover for it to be validated
 COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, where none is met
+# The box densified is the widest the points cover this share of (then the lower COVERAGES):
+# its holes are what the densifying trials fill. Measured by hand on C1 (docs/decisions.md,
+# "Densify the box three quarters covered"): 0.6-0.8 gave the same hop-flip box on seed 1,
+# 0.85 and over the box of the full coverage, 0.6 and 0.7 a narrower or none on seed 2.
+DENSIFY_COVERAGE = 0.75
+DENSIFY_COVERAGES = (DENSIFY_COVERAGE, *(c for c in COVERAGES if c < DENSIFY_COVERAGE))
 COVER_SAMPLES = 4000
 CUTS = 9  # candidate box edges per parameter: quantiles of the requests
 BOXES_AT_ONCE = 256  # candidate boxes _widest_box judges in one array operation
@@ -95,6 +104,7 @@ class GeneralizeNearest(Phase):
         self._cells: set[tuple[int, ...]] = set()
         self.model = self._thin(candidates, query) if candidates else None
         self.densify_n = int(DENSIFY_SHARE * budget)
+        self.densified_in: dict[str, tuple[float, float]] | None = None
         self.added = 0  # successes the densifying trials added to the model
         self._asked_densify = False
         # per validation trial: the request (all parameters), whether it succeeded, and the
@@ -102,7 +112,9 @@ class GeneralizeNearest(Phase):
         self.results: list[tuple[tuple[float, ...], bool, tuple[float, ...]]] = []
         self.box: dict[str, tuple[float, float]] | None = None
         if self.model is not None:
-            self.box = self._covered_box()
+            # the box to densify, nearly covered; without densifying trials, the one to validate
+            self.box = self._covered_box(DENSIFY_COVERAGES if self.densify_n else COVERAGES)
+            self.densified_in = self.box if self.densify_n else None
 
     @property
     def done(self) -> bool:
@@ -128,13 +140,20 @@ class GeneralizeNearest(Phase):
         width = np.array([THIN * self.tol[k] for k in self.params])
         return tuple(np.floor(np.array(values) / width).astype(int).tolist())
 
-    def _covered_box(self) -> dict[str, tuple[float, float]]:
-        """The widest box in which the points cover ≥ COVERAGE of random requests (no trials):
+    def _covered_box(
+        self,
+        shares: Sequence[float] = COVERAGES,
+        within: dict[str, tuple[float, float]] | None = None,
+    ) -> dict[str, tuple[float, float]]:
+        """The widest box in which the points cover the first share of ``shares`` that some
+        box meets, of random requests (no trials) over the points' span, or ``within`` that box:
         a request is covered where its nearest point lies within the skill's tolerance in the
         initial conditions (a query runs from the point's own) and within ``BOX_TOLERANCE`` of
         the box's width in each task parameter, as the validation will judge it."""
         x = self.model._x
         span = {k: (float(x[:, i].min()), float(x[:, i].max())) for i, k in enumerate(self.params)}
+        if within is not None:
+            span = dict(within)
         rng = np.random.default_rng([*self.seed, 0])
         lo = np.array([v[0] for v in span.values()])
         hi = np.array([v[1] for v in span.values()])
@@ -157,7 +176,7 @@ class GeneralizeNearest(Phase):
         # would otherwise fall inside one cut of it
         cuts_from = requests[covered]
         errors[:, init] = 0.0
-        for share in COVERAGES:
+        for share in shares:
             box = _widest_box(
                 requests,
                 near_init,
@@ -184,7 +203,7 @@ class GeneralizeNearest(Phase):
                 return drafts
             # the points cover the box already: validate in the box they cover now
             self.densify_n, self._asked_densify = self.used, False
-            self.box = self._covered_box()
+            self.box = self._covered_box(within=self.box)
         lo = np.array([self.box[k][0] for k in self.params])
         hi = np.array([self.box[k][1] for k in self.params])
         n = min(ROUND, self.remaining)
@@ -236,7 +255,11 @@ class GeneralizeNearest(Phase):
                     self.model.add(Point(values, spec.action, spec.trial_id))
                     self.added += 1
             if not self.densifying:
-                self.box = self._covered_box()  # asked again over the points it has now
+                # Asked again over the points it has now, inside the box densified: over the
+                # whole span the box chosen could move to where no trial added a point, on
+                # coverage judged from a few of its random requests (C1, seed 2, by hand: a
+                # box at 0.10-0.20 m/s hops, where nothing verified).
+                self.box = self._covered_box(within=self.box)
             return
         for spec, out in zip(specs, outcomes, strict=True):
             errors = tuple(
@@ -285,6 +308,9 @@ class GeneralizeNearest(Phase):
             if box
             else {},
             "points": len(m.points),
+            "densified_in": {k: list(v) for k, v in self.densified_in.items()}
+            if self.densified_in
+            else None,
             "densifying_trials": self.densify_n,
             "points_added": self.added,
         }
