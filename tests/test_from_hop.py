@@ -234,6 +234,31 @@ def _widest_box_by_loop(x, ok, params, paper, share, errors, min_inside):
     return None if best is None else dict(zip(params, best, strict=True))
 
 
+def test_a_verified_box_needs_the_points_to_bear_out_its_trials():
+    """Every trial in the box succeeds on target, but of many more requests judged from the
+    points a quarter land off target: the box is not verified, where with them on target it
+    is."""
+    rng = np.random.default_rng(5)
+    params = ("speed", "length", "height")
+    paper = {"speed": (0.5, 1.9), "length": (1.2, 2.3), "height": (1.5, 1.7)}
+    x = rng.uniform([0.5, 1.2, 1.5], [1.9, 2.3, 1.7], size=(60, 3))
+    success, errors = np.ones(len(x), dtype=bool), np.zeros_like(x)
+    many = rng.uniform([0.5, 1.2, 1.5], [1.9, 2.3, 1.7], size=(4000, 3))
+    off = np.zeros_like(many)
+    off[rng.random(len(many)) < 0.25, 1] = 1.0  # a metre off in length
+    verified = _widest_box(x, success, params, paper, 0.9, errors=errors, min_inside=40)
+    assert verified is not None
+    assert (
+        _widest_box(x, success, params, paper, 0.9, errors=errors, min_inside=40, also=(many, off))
+        is None
+    )
+    on = np.zeros_like(many)
+    assert (
+        _widest_box(x, success, params, paper, 0.9, errors=errors, min_inside=40, also=(many, on))
+        == verified
+    )
+
+
 def test_the_box_search_finds_what_a_loop_over_every_box_finds():
     """The search judges boxes many at a time, widest first; it must give the loop's answer,
     ties included (values on a coarse grid give boxes of equal volume), or none as it does."""
@@ -567,6 +592,8 @@ def test_the_nearest_model_is_densified_before_it_is_validated(c1, hop_flip_skil
         assert s.init["speed"] in speeds
     actions = {p.action for p in model.points}
     assert validate and all(s.action in actions for s, _ in validate)
+    if model.verified is not None:  # the points bear the verified box out
+        assert model.validation["predicted_within"] >= 0.9
     # densified in the box chosen first, validated in one chosen again inside it
     densified_in, asked_in = model.validation["densified_in"], model.validation["asked_in"]
     for k, (lo, hi) in asked_in.items():

@@ -32,7 +32,10 @@
    uniform random requests inside that box. The verified box is the widest inside it in which at
    least ``RELIABILITY`` of them succeeded within ``BOX_TOLERANCE`` of its own width in each
    task parameter (spec §9: "within 10 % of that range's width of the request"), and the
-   reliability is that share of the requests in it. Judged instead within the skill's fixed
+   reliability is that share of the requests in it. The points alone must bear it out too: of
+   ``COVER_SAMPLES`` random requests in that box, ``RELIABILITY`` at least have a point that
+   near (a trial replays its point, so that is where it lands); a few dozen trials cannot
+   tell 90 % from 75 %. Judged instead within the skill's fixed
    tolerance (10 % of the paper's ranges), a box narrower than the paper's was verified more
    leniently than the bar: C1's hop-flip box of 0.07 m in height claimed 91 %, and 4 of 10
    random queries in it came within 10 % of its width.
@@ -159,14 +162,7 @@ class GeneralizeNearest(Phase):
         hi = np.array([v[1] for v in span.values()])
         requests = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(self.params)))
         scale = np.array([self.tol[k] for k in self.params])
-        errors = np.array(
-            [
-                np.abs(
-                    np.array(self.model.nearest(dict(zip(self.params, q, strict=True))).values) - q
-                )
-                for q in requests
-            ]
-        )
+        errors = self._nearest_errors(requests)
         init = np.array([k in self.skill.init_params for k in self.params])
         near_init = (errors[:, init] <= scale[init]).all(axis=1)
         covered = (errors <= scale).all(axis=1)  # within the skill's tolerance everywhere
@@ -189,6 +185,18 @@ class GeneralizeNearest(Phase):
             if box is not None:
                 return box
         return span
+
+    def _nearest_errors(self, requests: np.ndarray) -> np.ndarray:
+        """Per request (rows of all the parameters) and parameter: how far its nearest point
+        is, which is how far the outcome of the model's answer lands (a trial replays it)."""
+        return np.array(
+            [
+                np.abs(
+                    np.array(self.model.nearest(dict(zip(self.params, q, strict=True))).values) - q
+                )
+                for q in requests
+            ]
+        ).reshape(len(requests), len(self.params))
 
     @property
     def densifying(self) -> bool:
@@ -278,6 +286,17 @@ class GeneralizeNearest(Phase):
         errors = np.zeros_like(x)  # the init parameters' columns count as no error
         task = [self.params.index(k) for k in self.skill.task_params]
         errors[:, task] = np.array([e for _, _, e in self.results]).reshape(len(x), len(task))
+        # The same judgement of many more requests, from the points alone: a box of a few dozen
+        # trials at 90 % may cover less (C1, seed 1: a hop-roll box verified at 90 % on 50 had
+        # points within a tenth of its width for 75 % of 2,000 requests, and the curriculum
+        # check found 7 of 10 random queries in it on target).
+        lo = np.array([self.box[k][0] for k in self.params])
+        hi = np.array([self.box[k][1] for k in self.params])
+        rng = np.random.default_rng([*self.seed, 1])
+        predicted = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(self.params)))
+        predicted_errors = self._nearest_errors(predicted)
+        init = [self.params.index(k) for k in self.skill.init_params]
+        predicted_errors[:, init] = 0.0  # judged as the trials are, by the task parameters
         box = _widest_box(
             x,
             success,
@@ -286,15 +305,20 @@ class GeneralizeNearest(Phase):
             RELIABILITY,
             errors=errors,
             min_inside=MIN_VERIFIED,
+            also=(predicted, predicted_errors),
         )
         if box is None:
             m.verified, m.reliability = None, 0.0
             inside = ok = np.zeros(len(x), dtype=bool)
+            predicted_ok = None
         else:
             inside = _inside(x, box, self.params)
             ok = _judged(success, errors, box, self.params)
             m.verified = box
             m.reliability = float(ok[inside].mean())
+            within = _inside(predicted, box, self.params)
+            widths = np.array([box[k][1] - box[k][0] for k in self.params])
+            predicted_ok = float(_within(predicted_errors[within], widths).mean())
         m.validation = {
             "trials": len(self.results),
             "asked_in": {k: list(v) for k, v in self.box.items()},
@@ -308,6 +332,9 @@ class GeneralizeNearest(Phase):
             if box
             else {},
             "points": len(m.points),
+            # share of COVER_SAMPLES random requests in the verified box whose nearest point
+            # lies within a tenth of its width (the trials' bar, from the points alone)
+            "predicted_within": predicted_ok,
             "densified_in": {k: list(v) for k, v in self.densified_in.items()}
             if self.densified_in
             else None,
@@ -341,28 +368,36 @@ def _widest_box(
     cuts_from: np.ndarray | None = None,
     errors: np.ndarray | None = None,
     min_inside: int = MIN_INSIDE,
+    also: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, tuple[float, float]] | None:
     """The widest box (volume in units of the paper's ranges), edges at quantiles of
     ``cuts_from`` (default ``x``), in which at least ``share`` of the rows of ``x`` inside it
     are ``ok``, of boxes holding ``min_inside`` rows at least; None if there is none. With
     ``errors`` (per row and parameter), a row counts as ok only where each error is within
-    ``BOX_TOLERANCE`` of the candidate box's width. Of boxes of equal volume, the first in the
-    order of ``itertools.product`` over each parameter's edge pairs."""
+    ``BOX_TOLERANCE`` of the candidate box's width. With ``also`` (rows, their errors), those
+    rows inside a box must meet ``share`` too, judged by their errors alone, and the box must
+    hold one at least. Of boxes of equal volume, the first in the order of
+    ``itertools.product`` over each parameter's edge pairs."""
     if len(x) < min_inside:
         return None
     cuts_from = x if cuts_from is None else cuts_from
     pairs, inside, judged, widths = [], [], [], []  # per parameter, per edge pair
+    also_inside, also_judged = [], []
     for i, k in enumerate(params):
         cuts = np.unique(np.quantile(cuts_from[:, i], np.linspace(0, 1, CUTS)))
         ab = np.array(list(itertools.combinations(cuts, 2))).reshape(-1, 2)
+        tol = BOX_TOLERANCE * (ab[:, 1:] - ab[:, :1]) + 1e-12
         rows_in = (x[:, i] >= ab[:, :1]) & (x[:, i] <= ab[:, 1:])  # (pairs, rows)
         pairs.append(ab)
         inside.append(rows_in)
         if errors is None:
             judged.append(rows_in)
         else:  # the row inside, and its error within a tenth of the pair's width
-            tol = BOX_TOLERANCE * (ab[:, 1:] - ab[:, :1]) + 1e-12
             judged.append(rows_in & (errors[:, i] <= tol))
+        if also is not None:
+            rows_in = (also[0][:, i] >= ab[:, :1]) & (also[0][:, i] <= ab[:, 1:])
+            also_inside.append(rows_in)
+            also_judged.append(rows_in & (also[1][:, i] <= tol))
         unit = np.ptp(paper[k]) if k in paper else 1.0
         widths.append((ab[:, 1] - ab[:, 0]) / unit)
     # Every combination of edge pairs, widest first: the first that qualifies is the answer
@@ -377,7 +412,12 @@ def _widest_box(
         mask = np.logical_and.reduce([inside[d][j] for d, j in enumerate(combos)])
         good = ok & np.logical_and.reduce([judged[d][j] for d, j in enumerate(combos)])
         n, n_good = mask.sum(axis=1), good.sum(axis=1)
-        hits = np.flatnonzero((n >= min_inside) & (n_good >= share * n))
+        qualifies = (n >= min_inside) & (n_good >= share * n)
+        if also is not None:
+            n = np.logical_and.reduce([also_inside[d][j] for d, j in enumerate(combos)]).sum(1)
+            n_good = np.logical_and.reduce([also_judged[d][j] for d, j in enumerate(combos)])
+            qualifies &= (n >= 1) & (n_good.sum(axis=1) >= share * n)
+        hits = np.flatnonzero(qualifies)
         if len(hits):
             j = [int(c[hits[0]]) for c in combos]
             return {k: tuple(float(v) for v in pairs[d][j[d]]) for d, k in enumerate(params)}
