@@ -35,10 +35,10 @@
    reliability is that share of the requests in it. The points alone must bear it out too: of
    ``COVER_SAMPLES`` random requests in that box, ``RELIABILITY`` at least have a point that
    near (a trial replays its point, so that is where it lands); a few dozen trials cannot
-   tell 90 % from 75 %. Judged instead within the skill's fixed
-   tolerance (10 % of the paper's ranges), a box narrower than the paper's was verified more
-   leniently than the bar: C1's hop-flip box of 0.07 m in height claimed 91 %, and 4 of 10
-   random queries in it came within 10 % of its width.
+   tell 90 % from 75 %. Judged instead within the skill's fixed tolerance (10 % of the
+   paper's ranges), a box narrower than the paper's was verified more leniently than the bar:
+   C1's hop-flip box of 0.07 m in height claimed 91 %, and 4 of 10 random queries in it came
+   within 10 % of its width.
 """
 
 from __future__ import annotations
@@ -63,8 +63,9 @@ COVERAGE = 0.97  # share of a box's requests the points must cover for it to be 
 COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, where none is met
 # The box densified is the widest the points cover this share of (then the lower COVERAGES):
 # its holes are what the densifying trials fill. Measured by hand on C1 (docs/decisions.md,
-# "Densify the box three quarters covered"): 0.6-0.8 gave the same hop-flip box on seed 1,
-# 0.85 and over the box of the full coverage, 0.6 and 0.7 a narrower or none on seed 2.
+# "Densify the box three quarters covered"): with 0.6-0.8, seed 1's hop-flip box moved to the
+# same fast hops, with 0.85 it stayed at the slow ones; on seed 2, 0.6 and 0.7 gave a
+# narrower box or none.
 DENSIFY_COVERAGE = 0.75
 DENSIFY_COVERAGES = (DENSIFY_COVERAGE, *(c for c in COVERAGES if c < DENSIFY_COVERAGE))
 COVER_SAMPLES = 4000
