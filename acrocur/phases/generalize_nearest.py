@@ -159,8 +159,7 @@ class GeneralizeNearest(Phase):
         if within is not None:
             span = dict(within)
         rng = np.random.default_rng([*self.seed, 0])
-        lo = np.array([v[0] for v in span.values()])
-        hi = np.array([v[1] for v in span.values()])
+        lo, hi = self._bounds(span)
         requests = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(self.params)))
         scale = np.array([self.tol[k] for k in self.params])
         errors = self._nearest_errors(requests)
@@ -186,6 +185,10 @@ class GeneralizeNearest(Phase):
             if box is not None:
                 return box
         return span
+
+    def _bounds(self, box: dict[str, tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+        """A box's low and high edges, in the order of the parameters."""
+        return tuple(np.array([box[k][i] for k in self.params]) for i in (0, 1))
 
     def _nearest_errors(self, requests: np.ndarray) -> np.ndarray:
         """Per request (rows of all the parameters) and parameter: how far its nearest point
@@ -213,8 +216,7 @@ class GeneralizeNearest(Phase):
             # the points cover the box already: validate in the box they cover now
             self.densify_n, self._asked_densify = self.used, False
             self.box = self._covered_box(within=self.box)
-        lo = np.array([self.box[k][0] for k in self.params])
-        hi = np.array([self.box[k][1] for k in self.params])
+        lo, hi = self._bounds(self.box)
         n = min(ROUND, self.remaining)
         drafts = []
         for u in rng.uniform(lo, hi, size=(n, len(self.params))):
@@ -230,8 +232,7 @@ class GeneralizeNearest(Phase):
         in the unit cube from a hop-flip's point succeeds in 12 of 40 trials, 0.02 m and
         0.003 m from it in median), where the validation's requests would find none."""
         space = self.skill.space
-        lo = np.array([self.box[k][0] for k in self.params])
-        hi = np.array([self.box[k][1] for k in self.params])
+        lo, hi = self._bounds(self.box)
         task = [self.params.index(k) for k in self.skill.task_params]
         allowed = BOX_TOLERANCE * (hi - lo)[task]
         drafts = []
@@ -291,8 +292,7 @@ class GeneralizeNearest(Phase):
         # trials at 90 % may cover less (C1, seed 1: a hop-roll box verified at 90 % on 50 had
         # points within a tenth of its width for 75 % of 2,000 requests, and the curriculum
         # check found 7 of 10 random queries in it on target).
-        lo = np.array([self.box[k][0] for k in self.params])
-        hi = np.array([self.box[k][1] for k in self.params])
+        lo, hi = self._bounds(self.box)
         rng = np.random.default_rng([*self.seed, 1])
         predicted = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(self.params)))
         predicted_errors = self._nearest_errors(predicted)
@@ -317,9 +317,10 @@ class GeneralizeNearest(Phase):
             ok = _judged(success, errors, box, self.params)
             m.verified = box
             m.reliability = float(ok[inside].mean())
-            within = _inside(predicted, box, self.params)
-            widths = np.array([box[k][1] - box[k][0] for k in self.params])
-            predicted_ok = float(_within(predicted_errors[within], widths).mean())
+            on_target = _judged(
+                np.ones(len(predicted), dtype=bool), predicted_errors, box, self.params
+            )
+            predicted_ok = float(on_target[_inside(predicted, box, self.params)].mean())
         m.validation = {
             "trials": len(self.results),
             "asked_in": {k: list(v) for k, v in self.box.items()},
