@@ -625,3 +625,46 @@ def test_acrobatics_runs_on_the_chained_skills_that_have_a_verified_range(c1):
     assert acro.lacking(lambda n: n in ("hop", "flip")) == ["hop-flip", "hop-roll"]
     assert acro.lacking(lambda n: n != "flip") == ["flip"]
     assert make_skill("hop-flip", c1).lacking(lambda n: n != "flip") == ["flip"]
+
+
+def _chain_probe():
+    """scripts/chain_probe.py as a module (scripts/ is not a package)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "chain_probe.py"
+    spec = importlib.util.spec_from_file_location("chain_probe", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_chain_probe_replays_model_points_and_holds_the_gaits(c1, hop_flip_skill_run, capsys):
+    from acrocur.gaits import GaitLibrary
+    from acrocur.runner import SerialRunner
+
+    probe = _chain_probe()
+    run = hop_flip_skill_run
+    ids, _ = probe.model_points(run, "hop-flip", 3)
+    assert ids, "the small run's hop-flip model has points"
+    runner = SerialRunner(c1, DEFAULT_TIMESTEP)
+    got = probe.probe_points(runner, run, ids, later=1, hops=5)
+    # From the approach it was learned on, each point is its logged success again: every one
+    # of the trial's five recovery hops lands.
+    assert got["standing_by_approach"][0] == 1.0
+    assert all(0 <= h <= 5 for row in got["hops_stood"].values() for h in row)
+    library = GaitLibrary.from_dict(json.loads((run / "models" / "gaits.json").read_text()))
+    gaits = probe.probe_gaits(runner, library, hold=12)
+    assert [g["speed"] for g in gaits] == library.speeds
+    slowest = gaits[0]["change"]
+    assert np.isfinite(slowest) and gaits[0]["settles"] == (slowest < probe.SETTLED)
+    # Bad input is refused by name, before any simulation.
+    for argv, says in (
+        ([str(run), "--skill", "flip"], "done from a hop"),
+        ([str(run), "--hops", "2"], "--hops must be at least 5"),
+        ([str(run / "nothing")], "nothing"),
+    ):
+        with pytest.raises(SystemExit) as stop:
+            probe.main(argv)
+        assert stop.value.code == 2
+        assert says in capsys.readouterr().err

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
+from acrocur.recovery import RECOVERY_HOPS
 from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, trial_outcome
 from acrocur.skills.sequence import Sequence, Stage
@@ -63,7 +64,11 @@ class FromHop(Skill):
         # The slowest hop: a skill from a slow hop is closest to one from rest (paper, §3).
         return {"speed": self.init_space()["speed"][0]}
 
-    def sequence(self, spec: TrialSpec) -> Sequence:
+    def sequence(
+        self, spec: TrialSpec, *, pre_hops: int = PRE_HOPS, recovery_hops: int = RECOVERY_HOPS
+    ) -> Sequence:
+        """The trial's stages; ``pre_hops`` and ``recovery_hops`` other than the spec's five
+        make the longer sequences a diagnostic asks for (``scripts/chain_probe.py``)."""
         speed = spec.init["speed"]
         recovery = self.recovery_of(spec)
         skill = Stage(
@@ -79,9 +84,9 @@ class FromHop(Skill):
         gaits = recovery.gaits if recovery is not None else None
         return Sequence(
             [
-                *Sequence.hops(speed, PRE_HOPS, on_gait=gaits is not None),
+                *Sequence.hops(speed, pre_hops, on_gait=gaits is not None),
                 skill,
-                *Sequence.recovery(),
+                *Sequence.recovery(recovery_hops),
             ],
             self.model_of(spec, "hop"),
             gaits=gaits,

@@ -1,0 +1,183 @@
+#!/usr/bin/env python3
+"""Why acrobatics chains fall: how exactly a chain can repeat the approach a skill was learned on.
+
+A chain's hop-flip or hop-roll is its model point's action, done again after the skill before
+it has recovered and the hops have come back to the point's speed αv. The action lands where
+it was learned only if it starts where it was learned, and a skill's landing moves far for a
+small change of its start (docs/decisions.md, "Acrobatics"). This measures the two halves:
+
+- **gaits**: each gait of the run's library held on its feedback for ``--hold`` hops from its
+  landing pose, and the largest change from one landing to the next over the last 10, in LQR
+  scales (``gaits.STATE_SCALE``). A gait whose landings stop changing (below 1e-6) settles: a
+  chain that holds it comes back to one state. One that keeps changing does not, and a skill
+  from it starts a little elsewhere every time;
+- **points**: up to ``--points`` of the skill's model points (inside its verified box where it
+  has one, else all), evenly by trial id. Each is replayed with ``--hops`` recovery hops instead
+  of 5, from the approach it was learned on (5 hops on the gait) and from ``--later`` later ones
+  (the gait held 1, 2, … hops more before the skill: a start as near the learned one as that
+  gait comes back to). The share of points that hop on for all ``--hops`` from each approach,
+  and how many do from every one, bound what a chain of such points can do.
+
+Example:
+  .venv/bin/python scripts/chain_probe.py runs/c1 --skill hop-flip --points 40 --later 4
+  .venv/bin/python scripts/chain_probe.py runs/c1 --gaits-only --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from acrocur import experience_log, run_folder, skill_model
+from acrocur.gaits import STATE_SCALE, GaitLibrary, landing_vector
+from acrocur.recovery import RECOVERY_HOPS
+from acrocur.runner import make_runner
+from acrocur.skills import make_skill
+from acrocur.skills.from_hop import PRE_HOPS, FromHop
+
+SETTLED = 1e-6  # LQR scales: a gait whose landings change less than this has settled
+LAST = 10  # landings over which a held gait's change is read
+
+
+def gait_change(sim, item) -> float:
+    """The largest landing-to-landing change (LQR scales) over the last ``LAST`` of ``hold``
+    hops on gait ``index`` from its landing pose; inf where it falls."""
+    library, index, hold = item
+    library = GaitLibrary.from_dict(library)
+    sim.reset(*library.landing_pose(sim, library.speeds[index]))
+    start = sim.physics.state()
+    ep = sim.run(lambda L, k: library.hop(index, L.state if L else start) if k < hold else None)
+    if not ep.completed:
+        return float("inf")
+    e = np.array([landing_vector(L.state) for L in ep.landings[-LAST - 1 :]]) / STATE_SCALE
+    return float(np.abs(np.diff(e, axis=0)).max())
+
+
+def hops_stood(sim, item) -> int:
+    """Recovery hops that land (of ``hops``) after the skill of trial ``trial_id`` of ``run``,
+    done again with ``extra`` more hops on the gait before it."""
+    run, trial_id, extra, hops = item
+    spec, _, _ = experience_log.read_trial(Path(run), trial_id)
+    skill = make_skill(spec.skill, sim.morph)
+    skill.bind(spec.context)
+    seq = skill.sequence(spec, pre_hops=PRE_HOPS + extra, recovery_hops=hops)
+    if seq.gaits is None:
+        raise SystemExit(f"trial {trial_id} has no fitted recovery: its hops are not on a gait")
+    sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
+    ep = seq.run(sim)
+    # the landings: one per hop before the skill, the skill's, then the recovery hops'
+    return max(0, len(ep.landings) - (PRE_HOPS + extra + 1))
+
+
+def probe_gaits(runner, library: GaitLibrary, hold: int) -> list[dict]:
+    items = [(library.to_dict(), i, hold) for i in range(len(library.speeds))]
+    changes = runner.map(gait_change, items)
+    return [
+        {"speed": v, "change": c, "settles": bool(c < SETTLED)}
+        for v, c in zip(library.speeds, changes, strict=True)
+    ]
+
+
+def model_points(run: Path, skill: str, n: int) -> tuple[list[int], bool]:
+    """Up to ``n`` trial ids of the model's points, evenly by id; inside the verified box where
+    there is one (and then True)."""
+    model = skill_model.load(run, skill)
+    points = model.points
+    boxed = bool(model.verified)
+    if boxed:
+        box = model.verified
+        points = [
+            p
+            for p in points
+            if all(lo <= p.values[model.params.index(k)] <= hi for k, (lo, hi) in box.items())
+        ]
+    ids = [p.trial_id for p in points]
+    if len(ids) > n:
+        ids = [ids[i] for i in np.linspace(0, len(ids) - 1, n).astype(int)]
+    return ids, boxed
+
+
+def probe_points(runner, run: Path, ids: list[int], later: int, hops: int) -> dict:
+    items = [(str(run), t, extra, hops) for t in ids for extra in range(later + 1)]
+    stood = np.array(runner.map(hops_stood, items), dtype=int).reshape(len(ids), later + 1)
+    whole = stood >= hops
+    return {
+        "points": len(ids),
+        "hops": hops,
+        "standing_by_approach": [float(x) for x in whole.mean(axis=0)] if ids else [],
+        "standing_from_every_approach": int(whole.all(axis=1).sum()),
+        "hops_stood": {str(t): row.tolist() for t, row in zip(ids, stood, strict=True)},
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("run", type=Path)
+    p.add_argument("--skill", default="hop-flip", help="a skill done from a hop (default hop-flip)")
+    p.add_argument("--points", type=int, default=40, help="model points probed at most")
+    p.add_argument("--later", type=int, default=4, help="later approaches per point")
+    p.add_argument("--hops", type=int, default=25, help="recovery hops asked (the trial's: 5)")
+    p.add_argument("--hold", type=int, default=60, help="hops each gait is held")
+    p.add_argument("--gaits-only", action="store_true", help="probe the gaits, not the points")
+    p.add_argument("--workers", type=int, default=None, help="default: every core")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    for name, value, least in (
+        ("--points", args.points, 1),
+        ("--later", args.later, 0),
+        ("--hops", args.hops, RECOVERY_HOPS),
+        ("--hold", args.hold, LAST + 1),
+    ):
+        if value < least:
+            p.error(f"{name} must be at least {least}, got {value}")
+    try:
+        doc = run_folder.read(args.run)
+    except run_folder.RunError as e:
+        p.error(str(e))
+    if not args.gaits_only:
+        from acrocur.skills import skill_class
+
+        try:
+            if not issubclass(skill_class(args.skill), FromHop):
+                p.error(f"--skill must be one done from a hop (hop-flip, hop-roll): {args.skill}")
+        except KeyError:
+            p.error(f"no skill {args.skill!r}")
+    library_file = args.run / "models" / "gaits.json"
+    if not library_file.is_file():
+        p.error(f"{args.run} has no gait library (models/gaits.json): learn hop-flip first")
+    library = GaitLibrary.from_dict(json.loads(library_file.read_text()))
+    morph = run_folder.stored_morphology(doc)
+    runner = make_runner(morph, doc["timestep"], args.workers)
+    try:
+        out: dict = {"run": str(args.run), "gaits": probe_gaits(runner, library, args.hold)}
+        if not args.gaits_only:
+            ids, boxed = model_points(args.run, args.skill, args.points)
+            out["skill"] = args.skill
+            out["inside_verified_box"] = boxed
+            out.update(probe_points(runner, args.run, ids, args.later, args.hops))
+    finally:
+        runner.close()
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    settled = [g["speed"] for g in out["gaits"] if g["settles"]]
+    print(f"gaits held {args.hold} hops: {len(settled)} of {len(out['gaits'])} settle: {settled}")
+    for g in out["gaits"]:
+        print(f"  {g['speed']:5.2f} m/s  landings still change by {g['change']:.1e} LQR scales")
+    if args.gaits_only:
+        return 0
+    where = "inside its verified box" if out["inside_verified_box"] else "(no verified box)"
+    print(f"{args.skill}: {out['points']} model points {where}, {args.hops} recovery hops asked")
+    for extra, share in enumerate(out["standing_by_approach"]):
+        when = "the learned approach" if extra == 0 else f"{extra} hop(s) later"
+        print(f"  from {when}: {share:.0%} hop on")
+    print(f"  from every approach: {out['standing_from_every_approach']} of {out['points']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
