@@ -127,9 +127,17 @@ class GaitLibrary:
         return int(d.sum(axis=1).argmin())
 
     def step_toward(self, i: int, speed: float, step: float) -> int:
-        """The gait at most ``step`` m/s from gait ``i``, toward ``speed``."""
+        """The gait at most ``step`` m/s from gait ``i`` toward ``speed``, or the next one that
+        way where the library has a gap wider than ``step``; ``i`` once it is the gait nearest
+        ``speed``. (Nearest to ``v ± step`` alone, a ramp stayed at the near side of a gap:
+        seed 2's library on C1 has none between 1.2 and 1.7 m/s, and every ramp down from a
+        fast landing stopped at 1.7.)"""
+        goal = self.index(speed)
+        if goal == i:
+            return i
         v = self.speeds[i]
-        return self.index(v + max(-step, min(step, speed - v)))
+        j = self.index(v + max(-step, min(step, speed - v)))
+        return j if j != i else i + (1 if goal > i else -1)
 
     def hop(self, i: int, state: FigureState) -> Action:
         """The hop that pulls landing ``state`` toward gait ``i``: p* − K (e − e*)."""

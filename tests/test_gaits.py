@@ -65,6 +65,26 @@ def test_a_ramp_moves_one_step_at_a_time_and_the_library_round_trips(library):
     np.testing.assert_allclose(gaits.params(gaits.action(p)), p)
 
 
+def test_a_ramp_crosses_a_gap_in_the_library_both_ways():
+    """Gaits 0.1 m/s apart but for a gap from 1.2 to 1.7 m/s (seed 2's library on C1): a
+    ramp steps over it to the gait beyond, and stops at the gait nearest its target."""
+    speeds = [0.8, 0.9, 1.0, 1.1, 1.2, 1.7, 1.8, 1.9]
+    n = len(speeds)
+    lib = gaits.GaitLibrary(speeds, [[0.0] * 6] * n, [[0.0] * 8] * n, [[[0.0] * 6] * 8] * n, 1.2)
+
+    def ramp(start: float, target: float) -> list[float]:
+        i, path = lib.index(start), [start]
+        for _ in range(2 * n):
+            i = lib.step_toward(i, target, 0.1)
+            path.append(lib.speeds[i])
+        return list(dict.fromkeys(path))  # the gaits passed, in order
+
+    assert ramp(1.9, 0.9) == [1.9, 1.8, 1.7, 1.2, 1.1, 1.0, 0.9]
+    assert ramp(0.8, 1.8) == [0.8, 0.9, 1.0, 1.1, 1.2, 1.7, 1.8]
+    assert ramp(1.7, 1.4) == [1.7, 1.2]  # 1.4 is nearest 1.2: there it stays
+    assert ramp(1.0, 1.04) == [1.0]
+
+
 def test_recovery_scores_are_the_same_on_the_workers_as_in_this_process(c1, library):
     """The fit's evaluations go through ``Runner.map``: where they run changes nothing."""
     hop, lib = library
