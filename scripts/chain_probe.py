@@ -36,7 +36,7 @@ from acrocur import experience_log, run_folder, skill_model
 from acrocur.gaits import STATE_SCALE, GaitLibrary, landing_vector
 from acrocur.recovery import RECOVERY_HOPS
 from acrocur.runner import make_runner
-from acrocur.skills import make_skill
+from acrocur.skills import UnknownSkill, make_skill, skill_class
 from acrocur.skills.from_hop import PRE_HOPS, FromHop
 
 SETTLED = 1e-6  # LQR scales: a gait whose landings change less than this has settled
@@ -66,7 +66,7 @@ def hops_stood(sim, item) -> int:
     skill.bind(spec.context)
     seq = skill.sequence(spec, pre_hops=PRE_HOPS + extra, recovery_hops=hops)
     if seq.gaits is None:
-        raise SystemExit(f"trial {trial_id} has no fitted recovery: its hops are not on a gait")
+        raise ValueError(f"trial {trial_id} has no fitted recovery: its hops are not on a gait")
     sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
     ep = seq.run(sim)
     # the landings: one per hop before the skill, the skill's, then the recovery hops'
@@ -139,13 +139,12 @@ def main(argv: list[str] | None = None) -> int:
     except run_folder.RunError as e:
         p.error(str(e))
     if not args.gaits_only:
-        from acrocur.skills import skill_class
-
         try:
-            if not issubclass(skill_class(args.skill), FromHop):
-                p.error(f"--skill must be one done from a hop (hop-flip, hop-roll): {args.skill}")
-        except KeyError:
-            p.error(f"no skill {args.skill!r}")
+            from_hop = issubclass(skill_class(args.skill), FromHop)
+        except UnknownSkill as e:
+            p.error(str(e))
+        if not from_hop:
+            p.error(f"--skill must be one done from a hop (hop-flip, hop-roll): {args.skill}")
     library_file = args.run / "models" / "gaits.json"
     if not library_file.is_file():
         p.error(f"{args.run} has no gait library (models/gaits.json): learn hop-flip first")

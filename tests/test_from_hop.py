@@ -661,6 +661,7 @@ def test_the_chain_probe_replays_model_points_and_holds_the_gaits(c1, hop_flip_s
     # Bad input is refused by name, before any simulation.
     for argv, says in (
         ([str(run), "--skill", "flip"], "done from a hop"),
+        ([str(run), "--skill", "cartwheel"], "unknown skill 'cartwheel'"),
         ([str(run), "--hops", "2"], "--hops must be at least 5"),
         ([str(run / "nothing")], "nothing"),
     ):
