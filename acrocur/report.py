@@ -36,9 +36,7 @@ def build(run_dir: Path) -> dict[str, Any]:
         entry["successes"] += int(ok or 0)
     for name in doc["skills"]:
         if name not in skills:
-            # the needed skills that have no verified range (acrobatics: one of hop-flip and
-            # hop-roll is enough, so a run with hop and flip verified names those two only)
-            needs = SKILLS[name].lacking(lambda n: _verified(run_dir, n)) if name in SKILLS else ()
+            needs = _lacking(run_dir, name)
             skills[name] = {
                 "trials": {},
                 "total": 0,
@@ -94,6 +92,19 @@ def _session_wall(con, sessions: list[dict[str, Any]]) -> float | None:
         if last is not None:
             wall += (last - start).total_seconds()
     return wall
+
+
+def _lacking(run_dir: Path, name: str) -> list[str]:
+    """What keeps skill ``name`` from running: the skills it needs that have no verified range,
+    those it needs only one of as one item ("hop-flip or hop-roll": acrobatics chains either;
+    a run with hop and flip verified names those two only)."""
+    if name not in SKILLS:
+        return []
+    skill = SKILLS[name]
+    needs = skill.lacking(lambda n: _verified(run_dir, n))
+    every = [n for n in needs if n not in skill.needs_any]
+    either = [n for n in needs if n in skill.needs_any]
+    return every + ([" or ".join(either)] if either else [])
 
 
 def _verified(run_dir: Path, name: str) -> bool:

@@ -364,7 +364,7 @@ def test_an_acrobatics_query_without_a_verified_skill_to_chain_is_refused(
         )
     )
     acrobatics = report.build(run)["skills"]["acrobatics"]
-    assert acrobatics["status"] == "not attempted: needs hop-flip, hop-roll"
+    assert acrobatics["status"] == "not attempted: needs hop-flip or hop-roll"
 
 
 def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
