@@ -76,8 +76,14 @@ def hops_stood(sim, item) -> int:
 def probe_gaits(runner, library: GaitLibrary, hold: int) -> list[dict]:
     items = [(library.to_dict(), i, hold) for i in range(len(library.speeds))]
     changes = runner.map(gait_change, items)
+    # a gait that falls has no change to read: null in the JSON, which has no infinity
     return [
-        {"speed": v, "change": c, "settles": bool(c < SETTLED)}
+        {
+            "speed": v,
+            "change": c if np.isfinite(c) else None,
+            "falls": not np.isfinite(c),
+            "settles": bool(c < SETTLED),
+        }
         for v, c in zip(library.speeds, changes, strict=True)
     ]
 
@@ -166,7 +172,10 @@ def main(argv: list[str] | None = None) -> int:
     settled = [g["speed"] for g in out["gaits"] if g["settles"]]
     print(f"gaits held {args.hold} hops: {len(settled)} of {len(out['gaits'])} settle: {settled}")
     for g in out["gaits"]:
-        print(f"  {g['speed']:5.2f} m/s  landings still change by {g['change']:.1e} LQR scales")
+        if g["falls"]:
+            print(f"  {g['speed']:5.2f} m/s  falls within the {args.hold} hops")
+        else:
+            print(f"  {g['speed']:5.2f} m/s  landings still change by {g['change']:.1e} LQR scales")
     if args.gaits_only:
         return 0
     where = "inside its verified box" if out["inside_verified_box"] else "(no verified box)"

@@ -656,8 +656,9 @@ def test_the_chain_probe_replays_model_points_and_holds_the_gaits(c1, hop_flip_s
     library = GaitLibrary.from_dict(json.loads((run / "models" / "gaits.json").read_text()))
     gaits = probe.probe_gaits(runner, library, hold=12)
     assert [g["speed"] for g in gaits] == library.speeds
-    slowest = gaits[0]["change"]
-    assert np.isfinite(slowest) and gaits[0]["settles"] == (slowest < probe.SETTLED)
+    slowest = gaits[0]
+    assert not slowest["falls"] and slowest["settles"] == (slowest["change"] < probe.SETTLED)
+    json.dumps(gaits, allow_nan=False)  # plain JSON, whatever falls
     # Bad input is refused by name, before any simulation.
     for argv, says in (
         ([str(run), "--skill", "flip"], "done from a hop"),
