@@ -57,20 +57,23 @@ def gait_change(sim, item) -> float:
     return float(np.abs(np.diff(e, axis=0)).max())
 
 
-def hops_stood(sim, item) -> int:
+def hops_stood(sim, item) -> list[int]:
     """Recovery hops that land (of ``hops``) after the skill of trial ``trial_id`` of ``run``,
-    done again with ``extra`` more hops on the gait before it."""
-    run, trial_id, extra, hops = item
+    done again with 0, 1, … ``later`` more hops on the gait before it (the trial read once)."""
+    run, trial_id, later, hops = item
     spec, _, _ = experience_log.read_trial(Path(run), trial_id)
     skill = make_skill(spec.skill, sim.morph)
     skill.bind(spec.context)
-    seq = skill.sequence(spec, pre_hops=PRE_HOPS + extra, recovery_hops=hops)
-    if seq.gaits is None:
-        raise ValueError(f"trial {trial_id} has no fitted recovery: its hops are not on a gait")
-    sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
-    ep = seq.run(sim)
-    # the landings: one per hop before the skill, the skill's, then the recovery hops'
-    return max(0, len(ep.landings) - (PRE_HOPS + extra + 1))
+    stood = []
+    for extra in range(later + 1):
+        seq = skill.sequence(spec, pre_hops=PRE_HOPS + extra, recovery_hops=hops)
+        if seq.gaits is None:
+            raise ValueError(f"trial {trial_id} has no fitted recovery: its hops are not on a gait")
+        sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
+        ep = seq.run(sim)
+        # the landings: one per hop before the skill, the skill's, then the recovery hops'
+        stood.append(max(0, len(ep.landings) - (PRE_HOPS + extra + 1)))
+    return stood
 
 
 def probe_gaits(runner, library: GaitLibrary, hold: int) -> list[dict]:
@@ -92,15 +95,12 @@ def model_points(run: Path, skill: str, n: int) -> tuple[list[int], bool]:
     """Up to ``n`` trial ids of the model's points, evenly by id; inside the verified box where
     there is one (and then True)."""
     model = skill_model.load(run, skill)
-    points = model.points
     boxed = bool(model.verified)
-    if boxed:
-        box = model.verified
-        points = [
-            p
-            for p in points
-            if all(lo <= p.values[model.params.index(k)] <= hi for k, (lo, hi) in box.items())
-        ]
+    points = [
+        p
+        for p in model.points
+        if not boxed or model.covers(dict(zip(model.params, p.values, strict=True)))
+    ]
     ids = [p.trial_id for p in points]
     if len(ids) > n:
         ids = [ids[i] for i in np.linspace(0, len(ids) - 1, n).astype(int)]
@@ -108,7 +108,7 @@ def model_points(run: Path, skill: str, n: int) -> tuple[list[int], bool]:
 
 
 def probe_points(runner, run: Path, ids: list[int], later: int, hops: int) -> dict:
-    items = [(str(run), t, extra, hops) for t in ids for extra in range(later + 1)]
+    items = [(str(run), t, later, hops) for t in ids]
     stood = np.array(runner.map(hops_stood, items), dtype=int).reshape(len(ids), later + 1)
     whole = stood >= hops
     return {
