@@ -416,9 +416,10 @@ def _widest_box(
         n, n_good = mask.sum(axis=1), good.sum(axis=1)
         qualifies = (n >= min_inside) & (n_good >= share * n)
         if also is not None:
-            n = np.logical_and.reduce([also_inside[d][j] for d, j in enumerate(combos)]).sum(1)
-            n_good = np.logical_and.reduce([also_judged[d][j] for d, j in enumerate(combos)])
-            qualifies &= (n >= 1) & (n_good.sum(axis=1) >= share * n)
+            also_in = np.logical_and.reduce([also_inside[d][j] for d, j in enumerate(combos)])
+            also_good = np.logical_and.reduce([also_judged[d][j] for d, j in enumerate(combos)])
+            n_also = also_in.sum(axis=1)
+            qualifies &= (n_also >= 1) & (also_good.sum(axis=1) >= share * n_also)
         hits = np.flatnonzero(qualifies)
         if len(hits):
             j = [int(c[hits[0]]) for c in combos]
