@@ -11,12 +11,13 @@ small change of its start (docs/decisions.md, "Acrobatics"). This measures the t
   scales (``gaits.STATE_SCALE``). A gait whose landings stop changing (below 1e-6) settles: a
   chain that holds it comes back to one state. One that keeps changing does not, and a skill
   from it starts a little elsewhere every time;
-- **points**: up to ``--points`` of the skill's model points (inside its verified box where it
-  has one, else all), evenly by trial id. Each is replayed with ``--hops`` recovery hops instead
-  of 5, from the approach it was learned on (5 hops on the gait) and from ``--later`` later ones
-  (the gait held 1, 2, … hops more before the skill: a start as near the learned one as that
-  gait comes back to). The share of points that hop on for all ``--hops`` from each approach,
-  and how many do from every one, bound what a chain of such points can do.
+- **points**: up to ``--points`` of the skill's model points (those that answer requests in its
+  verified box where it has one, else all), evenly by trial id. Each is replayed with
+  ``--hops`` recovery hops instead of 5, from the approach it was learned on (5 hops on the
+  gait) and from ``--later`` later ones (the gait held 1, 2, … hops more before the skill: a
+  start as near the learned one as that gait comes back to). The share of points that hop on
+  for all ``--hops`` from each approach, and how many do from every one, bound what a chain
+  of such points can do.
 
 Example:
   .venv/bin/python scripts/chain_probe.py runs/c1 --skill hop-flip --points 40 --later 4
@@ -41,6 +42,7 @@ from acrocur.skills.from_hop import PRE_HOPS, FromHop
 
 SETTLED = 1e-6  # LQR scales: a gait whose landings change less than this has settled
 LAST = 10  # landings over which a held gait's change is read
+BOX_REQUESTS = 4000  # random requests in a verified box whose answering points are probed
 
 
 def gait_change(sim, item) -> float:
@@ -92,19 +94,32 @@ def probe_gaits(runner, library: GaitLibrary, hold: int) -> list[dict]:
 
 
 def model_points(run: Path, skill: str, n: int) -> tuple[list[int], bool]:
-    """Up to ``n`` trial ids of the model's points, evenly by id; inside the verified box where
-    there is one (and then True)."""
+    """Up to ``n`` trial ids of the skill's model points (see :func:`answering_points`), and
+    whether they answer requests in a verified box."""
     model = skill_model.load(run, skill)
-    boxed = bool(model.verified)
-    points = [
-        p
-        for p in model.points
-        if not boxed or model.covers(dict(zip(model.params, p.values, strict=True)))
-    ]
-    ids = [p.trial_id for p in points]
+    return answering_points(model, n), bool(model.verified)
+
+
+def answering_points(model, n: int, requests: int = BOX_REQUESTS) -> list[int]:
+    """Up to ``n`` trial ids, evenly by id, of the points that answer ``requests`` random
+    requests in ``model``'s verified box; every point where it has none.
+
+    Not the points inside the box: a request is answered by the nearest point among those
+    within one scale of its hop speed, so a box of 0.28-0.34 m/s hops can be answered wholly by
+    points learned at 0.20 m/s (C1, seed 1: 90 points answer its requests, none lies inside)."""
+    if model.verified:
+        rng = np.random.default_rng(0)
+        ids = sorted(
+            {
+                model.nearest({k: rng.uniform(*model.verified[k]) for k in model.params}).trial_id
+                for _ in range(requests)
+            }
+        )
+    else:
+        ids = [p.trial_id for p in model.points]
     if len(ids) > n:
         ids = [ids[i] for i in np.linspace(0, len(ids) - 1, n).astype(int)]
-    return ids, boxed
+    return ids
 
 
 def probe_points(runner, run: Path, ids: list[int], later: int, hops: int) -> dict:
@@ -162,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.gaits_only:
             ids, boxed = model_points(args.run, args.skill, args.points)
             out["skill"] = args.skill
-            out["inside_verified_box"] = boxed
+            out["verified_box"] = boxed
             out.update(probe_points(runner, args.run, ids, args.later, args.hops))
     finally:
         runner.close()
@@ -178,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {g['speed']:5.2f} m/s  landings still change by {g['change']:.1e} LQR scales")
     if args.gaits_only:
         return 0
-    where = "inside its verified box" if out["inside_verified_box"] else "(no verified box)"
+    where = "answering its verified box" if out["verified_box"] else "(no verified box)"
     print(f"{args.skill}: {out['points']} model points {where}, {args.hops} recovery hops asked")
     for extra, share in enumerate(out["standing_by_approach"]):
         when = "the learned approach" if extra == 0 else f"{extra} hop(s) later"

@@ -639,6 +639,28 @@ def _chain_probe():
     return module
 
 
+def test_the_chain_probe_takes_the_points_that_answer_the_box_not_those_inside_it():
+    """A box of 0.28-0.34 m/s hops answered by points learned at 0.2 m/s (within one scale of
+    speed): those are the points its queries replay, though none lies inside it."""
+    action = Action((Piece(0.1, 0.2, 50.0), Piece(0.0, 0.5, 40.0)))
+    points = [Point((0.2, 1.9 + 0.1 * i, 1.4), action, 10 + i) for i in range(6)]
+    points.append(Point((1.5, 2.0, 1.4), action, 99))  # too fast to answer any request there
+    m = NearestModel(
+        "hop-flip",
+        ("speed", "length", "height"),
+        {"speed": 0.14, "length": 0.11, "height": 0.02},
+        points,
+        verified={"speed": (0.28, 0.34), "length": (1.9, 2.4), "height": (1.36, 1.53)},
+        init_params=("speed",),
+    )
+    probe = _chain_probe()
+    assert not any(m.covers(dict(zip(m.params, p.values, strict=True))) for p in m.points)
+    assert probe.answering_points(m, 10) == [10, 11, 12, 13, 14, 15]
+    assert probe.answering_points(m, 3) == [10, 12, 15]  # thinned evenly by id
+    m.verified = None  # no box: every point
+    assert probe.answering_points(m, 10) == [10, 11, 12, 13, 14, 15, 99]
+
+
 def test_the_chain_probe_replays_model_points_and_holds_the_gaits(c1, hop_flip_skill_run, capsys):
     from acrocur.gaits import GaitLibrary
     from acrocur.runner import SerialRunner
