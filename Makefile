@@ -13,11 +13,12 @@ install: system $(STAMP)
 system:
 	scripts/install_system_packages.sh
 
-# Re-installs only when the project's dependencies change; safe to run again and again.
-$(STAMP): pyproject.toml
+# Re-installs only when the project's dependencies change; safe to run again and again. The
+# constraints pin what shapes a trial's numbers, so a run here gives the trials README.md reports.
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
 # The whole curriculum on C1 (hop, flip, hop-flip, hop-roll, acrobatics; 20,000 trials), about

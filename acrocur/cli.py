@@ -176,6 +176,14 @@ def learn(run, morphology, trials, skills, workers, seed, timestep, backend, add
     )
     if address and backend != "ray":
         raise click.UsageError("--address goes with --backend ray")
+    changed = learning.changed_versions(run)
+    if changed:
+        click.echo(
+            f"warning: {run} was started with other versions ({changed}); its trials from here "
+            f"on are not the ones an uninterrupted run gives (a trial is chaotic in the "
+            f"simulator's rounding)",
+            err=True,
+        )
     try:
         result = learning.learn(
             run,

@@ -61,6 +61,14 @@ class LearnResult:
     models: dict[str, skill_model.Model | None]
 
 
+def changed_versions(run_dir: Path) -> str | None:
+    """What of the versions that shape trials differs from those ``run_dir`` started with
+    (``run_folder.changed_versions``); None for a new run."""
+    if not (Path(run_dir) / run_folder.RUN_TOML).is_file():
+        return None
+    return run_folder.changed_versions(run_folder.read(run_dir))
+
+
 def plan_run(
     run_dir: Path,
     *,
@@ -182,7 +190,13 @@ def learn(
         remove_leftovers(run_dir)
         before = run_folder.read(run_dir) if (run_dir / run_folder.RUN_TOML).exists() else {}
         sessions = [*before.get("sessions", []), run_folder.new_session()]
-        run_folder.write(run_dir, config, created=before.get("created"), sessions=sessions)
+        run_folder.write(
+            run_dir,
+            config,
+            created=before.get("created"),
+            sessions=sessions,
+            started_with=before.get("versions"),
+        )
         progress = progress or Progress(config.trials, enabled=False)
         with _running(
             config.morphology,

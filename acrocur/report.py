@@ -70,6 +70,15 @@ def build(run_dir: Path) -> dict[str, Any]:
         "trials": int(total),
         "sim_time": float(sim_time),
         "skills": skills,
+        # what produced the rows: the versions the run started with, and every later session
+        # that ran with others of those that shape trials (run_folder.SHAPING)
+        "versions": doc.get("versions", {}),
+        "versions_changed": [
+            f"session {i + 1}: {changed}"
+            for i, session in enumerate(doc.get("sessions", []))
+            # a session from before sessions kept theirs: nothing to compare
+            if (changed := run_folder.changed_versions(doc, session.get("versions", {})))
+        ],
         # the time the processes that wrote the run took, summed over its sessions
         "wall_s": wall,
         "trials_per_s": total / wall if wall > 0 else None,
@@ -154,6 +163,10 @@ def format_table(doc: dict[str, Any]) -> str:
             for i, (c, w) in enumerate(zip(r, widths, strict=True))
         ]
         lines.append("  ".join(cells).rstrip())
+    v = doc.get("versions") or {}
+    if v:
+        lines.append("versions: " + ", ".join(f"{k} {v[k]}" for k in run_folder.SHAPING if k in v))
+    lines += [f"  later with other versions, {c}" for c in doc.get("versions_changed", [])]
     return "\n".join(lines)
 
 

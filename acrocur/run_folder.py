@@ -1,8 +1,9 @@
 """A run folder and its ``run.toml``: what the run is, so it can be checked, resumed and replayed.
 
 ``run.toml`` records the body (its values in full, and their digest), the seed, the time step,
-the trial budget, the skills, and the versions of what produced the rows. Opening an existing
-run with other settings is refused with the difference named.
+the trial budget, the skills, and the versions of what produced the rows: those the run started
+with, and each session's. Opening an existing run with other settings is refused with the
+difference named; other versions are allowed, and named (:func:`changed_versions`).
 """
 
 from __future__ import annotations
@@ -55,6 +56,12 @@ class RunConfig:
         return hashlib.sha256(key.encode()).hexdigest()[:12]
 
 
+# What shapes a trial's numbers: the simulator, and the numerics of the gaits' LQR and of CMA-ES.
+# A trial is chaotic in them (C1, seed 1, 4,000 hop and flip trials: the flip verified
+# 0.63-2.74 m under MuJoCo 4.0.1 and 1.24-2.95 m under 4.1.0, the code and seed the same).
+SHAPING = ("mujoco", "numpy", "scipy", "cma")
+
+
 def versions() -> dict[str, str]:
     def version(dist: str) -> str:
         try:
@@ -66,8 +73,19 @@ def versions() -> dict[str, str]:
         "acrocur": version("acrocur"),
         "mujoco": mujoco.__version__,
         "numpy": version("numpy"),
+        "scipy": version("scipy"),
+        "cma": version("cma"),
         "python": platform.python_version(),
     }
+
+
+def changed_versions(doc: dict[str, Any], now: dict[str, str] | None = None) -> str | None:
+    """What differs between the versions a run started with and ``now`` (this process's by
+    default), among those that shape its trials ("mujoco 4.0.1 → 4.1.0"); None where nothing
+    does or the run did not record them."""
+    then, now = doc.get("versions") or {}, versions() if now is None else now
+    changed = [f"{k} {then[k]} → {now[k]}" for k in SHAPING if k in then and then[k] != now[k]]
+    return ", ".join(changed) or None
 
 
 def write(
@@ -76,8 +94,10 @@ def write(
     *,
     created: str | None = None,
     sessions: list[dict[str, Any]] | None = None,
+    started_with: dict[str, str] | None = None,
 ) -> None:
-    """Write ``run.toml``; a resumed run keeps the time it was ``created`` and its sessions."""
+    """Write ``run.toml``; a resumed run keeps the time it was ``created``, its sessions and
+    the versions it ``started_with`` (each session records its own)."""
     doc: dict[str, Any] = {
         "run_id": config.run_id,
         "created": created or dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
@@ -92,7 +112,7 @@ def write(
             "source": config.morphology.source,
             "values": _toml_safe(config.morphology.to_dict()),
         },
-        "versions": versions(),
+        "versions": started_with or versions(),
     }
     if config.plan:
         doc["curriculum"] = [dict(e) for e in config.plan]
@@ -101,11 +121,14 @@ def write(
     write_text(run_dir / RUN_TOML, tomli_w.dumps(doc))
 
 
-def new_session() -> dict[str, str]:
-    """A process starting to write the run, now. The report's wall time is the sum of the
-    sessions' own (each from its start to the last batch before the next began), not the span
-    from the first batch to the last across the nights between."""
-    return {"started": dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds")}
+def new_session() -> dict[str, Any]:
+    """A process starting to write the run, now, and the versions it runs with. The report's
+    wall time is the sum of the sessions' own (each from its start to the last batch before the
+    next began), not the span from the first batch to the last across the nights between."""
+    return {
+        "started": dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds"),
+        "versions": versions(),
+    }
 
 
 def add_session(run_dir: Path) -> None:

@@ -255,6 +255,45 @@ def test_a_mismatched_time_step_is_refused_with_the_difference(runner, learned_r
     assert snapshot(run) == before
 
 
+def test_a_resume_under_another_simulator_is_named_and_the_run_keeps_both_versions(
+    runner, learned_run, tmp_path
+):
+    """The same seed gives the same trials only under the same MuJoCo (and numerics): a resume
+    under others goes on, with a warning naming them, and the run records both."""
+    import json
+    import tomllib
+
+    import tomli_w
+
+    from acrocur import run_folder
+
+    run = tmp_path / "run"
+    shutil.copytree(learned_run, run)
+    doc = tomllib.loads((run / "run.toml").read_text())
+    assert doc["versions"] == run_folder.versions()
+    assert doc["sessions"][0]["versions"] == run_folder.versions()
+    now = run_folder.versions()["mujoco"]
+    doc["versions"]["mujoco"] = "3.0.0"  # as if started under another simulator
+    (run / "run.toml").write_text(tomli_w.dumps(doc))
+    result = runner.invoke(cli, ["learn", str(run), "--trials", "300"])
+    assert result.exit_code == 0, result.output
+    assert f"was started with other versions (mujoco 3.0.0 → {now})" in result.stderr
+    after = tomllib.loads((run / "run.toml").read_text())
+    assert after["versions"]["mujoco"] == "3.0.0"  # what the first trials ran under, kept
+    assert [s["versions"]["mujoco"] for s in after["sessions"]] == [now, now]
+    report = json.loads(runner.invoke(cli, ["report", str(run), "--json"]).stdout)
+    assert report["versions"]["mujoco"] == "3.0.0"
+    change = f"mujoco 3.0.0 → {now}"
+    assert report["versions_changed"] == [f"session 1: {change}", f"session 2: {change}"]
+    table = runner.invoke(cli, ["report", str(run)]).stdout
+    assert "versions: mujoco 3.0.0" in table and f"session 2: {change}" in table
+    # the same versions: no warning
+    again = tmp_path / "again"
+    shutil.copytree(learned_run, again)
+    result = runner.invoke(cli, ["learn", str(again)])
+    assert result.exit_code == 0 and "warning" not in result.stderr
+
+
 # --- a raised budget ----------------------------------------------------------------------------
 def test_a_raised_budget_goes_on_from_the_log(runner, learned_run, tmp_path):
     run = tmp_path / "run"
