@@ -4,7 +4,7 @@
 A chain's hop-flip or hop-roll is its model point's action, done again after the skill before
 it has recovered and the hops have come back to the point's speed αv. The action lands where
 it was learned only if it starts where it was learned, and a skill's landing moves far for a
-small change of its start (docs/decisions.md, "Acrobatics"). This measures the two halves:
+small change of its start (docs/decisions.md, "Acrobatics"). This measures the three parts:
 
 - **gaits**: each gait of the run's library held on its feedback for ``--hold`` hops from its
   landing pose, and the largest change from one landing to the next over the last 10, in LQR
@@ -17,10 +17,15 @@ small change of its start (docs/decisions.md, "Acrobatics"). This measures the t
   gait) and from ``--later`` later ones (the gait held 1, 2, … hops more before the skill: a
   start as near the learned one as that gait comes back to). The share of points that hop on
   for all ``--hops`` from each approach, and how many do from every one, bound what a chain
-  of such points can do.
+  of such points can do;
+- **jitter**: each of those points' trials again, its skill started from its learned start
+  moved by each distance of ``--jitter`` (LQR scales) in ``--directions`` random directions:
+  the share that succeed again (skill and 5 recovery hops) says how far from its own start a
+  point still works. A chain's later skill starts 0.01-0.1 scales off.
 
 Example:
   .venv/bin/python scripts/chain_probe.py runs/c1 --skill hop-flip --points 40 --later 4
+  .venv/bin/python scripts/chain_probe.py runs/c1 --skill hop-roll --jitter 0.01,0.1 --json
   .venv/bin/python scripts/chain_probe.py runs/c1 --gaits-only --json
 """
 
@@ -34,15 +39,18 @@ from pathlib import Path
 import numpy as np
 
 from acrocur import experience_log, run_folder, skill_model
-from acrocur.gaits import STATE_SCALE, GaitLibrary, landing_vector
+from acrocur.gaits import STATE_SCALE, GaitLibrary, landing_vector, posed, sole_ids
 from acrocur.recovery import RECOVERY_HOPS
 from acrocur.runner import make_runner
 from acrocur.skills import UnknownSkill, make_skill, skill_class
 from acrocur.skills.from_hop import PRE_HOPS, FromHop
+from acrocur.skills.sequence import Sequence
 
 SETTLED = 1e-6  # LQR scales: a gait whose landings change less than this has settled
 LAST = 10  # landings over which a held gait's change is read
 BOX_REQUESTS = 4000  # random requests in a verified box whose answering points are probed
+JITTER = (0.001, 0.01, 0.1)  # LQR scales a point's start is moved by (``--jitter``)
+DIRECTIONS = 4  # random directions per distance
 
 
 def gait_change(sim, item) -> float:
@@ -76,6 +84,45 @@ def hops_stood(sim, item) -> list[int]:
         # the landings: one per hop before the skill, the skill's, then the recovery hops'
         stood.append(max(0, len(ep.landings) - (PRE_HOPS + extra + 1)))
     return stood
+
+
+def jittered(sim, item) -> list[float]:
+    """For each distance r of ``radii`` (LQR scales), the share of ``directions`` random
+    starts, the learned start of trial ``trial_id``'s skill moved by r, from which the skill
+    and its recovery hops succeed again (the trial's own stages from there on)."""
+    run, trial_id, radii, directions = item
+    spec, _, _ = experience_log.read_trial(Path(run), trial_id)
+    skill = make_skill(spec.skill, sim.morph)
+    skill.bind(spec.context)
+    seq = skill.sequence(spec)
+    sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
+    ep = seq.run(sim)
+    start = ep.landings[PRE_HOPS - 1].state  # the landing the skill's action starts at
+    e0, soles = landing_vector(start), sole_ids(sim)
+    rng = np.random.default_rng(trial_id)
+    shares = []
+    for r in radii:
+        ok = 0
+        for _ in range(directions):
+            d = rng.normal(size=e0.size)
+            rest = Sequence(seq.stages[PRE_HOPS:], seq.hop, gaits=seq.gaits)
+            moved = e0 + STATE_SCALE * d * (r / np.linalg.norm(d))
+            sim.reset(*posed(sim, soles, start.qpos, start.qvel, moved))
+            ep = rest.run(sim)
+            ok += ep.completed and rest.failure(ep) is None
+        shares.append(ok / directions)
+    return shares
+
+
+def probe_jitter(runner, run: Path, ids: list[int], radii, directions: int) -> dict:
+    items = [(str(run), t, tuple(radii), directions) for t in ids]
+    shares = np.array(runner.map(jittered, items), dtype=float).reshape(len(ids), len(radii))
+    return {
+        "radii": list(radii),
+        "directions": directions,
+        "success_by_radius": [float(x) for x in shares.mean(axis=0)] if ids else [],
+        "points_from_every_direction": [int(x) for x in (shares == 1.0).sum(axis=0)],
+    }
 
 
 def probe_gaits(runner, library: GaitLibrary, hold: int) -> list[dict]:
@@ -143,6 +190,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--later", type=int, default=4, help="later approaches per point")
     p.add_argument("--hops", type=int, default=25, help="recovery hops asked (the trial's: 5)")
     p.add_argument("--hold", type=int, default=60, help="hops each gait is held")
+    p.add_argument(
+        "--jitter",
+        default=",".join(str(r) for r in JITTER),
+        help="distances (LQR scales) each point's start is moved by, comma-separated; "
+        "'' for none (default %(default)s)",
+    )
+    p.add_argument("--directions", type=int, default=DIRECTIONS, help="random ones per distance")
     p.add_argument("--gaits-only", action="store_true", help="probe the gaits, not the points")
     p.add_argument("--workers", type=int, default=None, help="default: every core")
     p.add_argument("--json", action="store_true")
@@ -152,9 +206,16 @@ def main(argv: list[str] | None = None) -> int:
         ("--later", args.later, 0),
         ("--hops", args.hops, RECOVERY_HOPS),
         ("--hold", args.hold, LAST + 1),
+        ("--directions", args.directions, 1),
     ):
         if value < least:
             p.error(f"{name} must be at least {least}, got {value}")
+    try:
+        radii = [float(r) for r in args.jitter.split(",") if r.strip()]
+    except ValueError:
+        p.error(f"--jitter must be distances separated by commas, got {args.jitter!r}")
+    if any(not np.isfinite(r) or r < 0 for r in radii):
+        p.error(f"--jitter distances must be finite and not negative, got {args.jitter!r}")
     try:
         doc = run_folder.read(args.run)
     except run_folder.RunError as e:
@@ -179,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
             out["skill"] = args.skill
             out["verified_box"] = boxed
             out.update(probe_points(runner, args.run, ids, args.later, args.hops))
+            if radii:
+                out["jitter"] = probe_jitter(runner, args.run, ids, radii, args.directions)
     finally:
         runner.close()
     if args.json:
@@ -199,6 +262,15 @@ def main(argv: list[str] | None = None) -> int:
         when = "the learned approach" if extra == 0 else f"{extra} hop(s) later"
         print(f"  from {when}: {share:.0%} hop on")
     print(f"  from every approach: {out['standing_from_every_approach']} of {out['points']}")
+    if "jitter" in out:
+        j = out["jitter"]
+        print(
+            f"  the trial again (5 recovery hops), its start moved in {j['directions']} directions:"
+        )
+        for r, share, every in zip(
+            j["radii"], j["success_by_radius"], j["points_from_every_direction"], strict=True
+        ):
+            print(f"    by {r:g} LQR scales: {share:.0%} succeed; {every} points from all")
     return 0
 
 

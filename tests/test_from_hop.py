@@ -675,6 +675,11 @@ def test_the_chain_probe_replays_model_points_and_holds_the_gaits(c1, hop_flip_s
     # of the trial's five recovery hops lands.
     assert got["standing_by_approach"][0] == 1.0
     assert all(0 <= h <= 5 for row in got["hops_stood"].values() for h in row)
+    # Its start not moved, each point succeeds again from every direction; moved, it may not.
+    jitter = probe.probe_jitter(runner, run, ids, radii=(0.0, 0.1), directions=2)
+    assert jitter["success_by_radius"][0] == 1.0
+    assert jitter["points_from_every_direction"][0] == len(ids)
+    assert 0.0 <= jitter["success_by_radius"][1] <= 1.0
     library = GaitLibrary.from_dict(json.loads((run / "models" / "gaits.json").read_text()))
     gaits = probe.probe_gaits(runner, library, hold=12)
     assert [g["speed"] for g in gaits] == library.speeds
@@ -686,6 +691,8 @@ def test_the_chain_probe_replays_model_points_and_holds_the_gaits(c1, hop_flip_s
         ([str(run), "--skill", "flip"], "done from a hop"),
         ([str(run), "--skill", "cartwheel"], "unknown skill 'cartwheel'"),
         ([str(run), "--hops", "2"], "--hops must be at least 5"),
+        ([str(run), "--jitter", "0.1,far"], "--jitter must be distances"),
+        ([str(run), "--jitter", "-0.1"], "not negative"),
         ([str(run / "nothing")], "nothing"),
     ):
         with pytest.raises(SystemExit) as stop:
