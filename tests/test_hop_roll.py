@@ -78,3 +78,23 @@ def test_a_finished_hop_roll_run_resumes_from_its_log_alone(hop_roll_run):
     before = count()
     learn_small(hop_roll_run, **PLAN)
     assert count() == before
+
+
+def test_a_roll_after_a_repeated_ramp_hop_is_judged_by_its_own_stage():
+    """In a chain an action's index runs ahead of its stage's once a ramp hop repeats until its
+    gait is reached: the body rule is the stage's of the action, not the stage of that index."""
+    from acrocur.action import Action, Piece
+    from acrocur.skills.sequence import Sequence, Stage
+
+    roll = Action((Piece(0.1, 1.0, 100.0), Piece(0.0, 0.0, 50.0)))
+    stages = [
+        Stage("skill", "the hop-roll #1", action=roll, body_contact=True),
+        Stage("recover", "recovery hop 1 after hop-roll #1"),
+        *Sequence.ramp(1.0, 1, before="hop-roll #2", most=3),
+        Stage("gait", "hop 1 before hop-roll #2", speed=1.0),
+        Stage("skill", "the hop-roll #2", action=roll, body_contact=True),
+    ]
+    seq = Sequence(stages, hop=None)
+    seq._emitted = [0, 1, 2, 2, 2, 3, 4]  # the ramp hop (stage 2) three times
+    allowed = [seq.body_contact_allowed(k) for k in range(len(seq._emitted))]
+    assert allowed == [True, False, False, False, False, False, True]

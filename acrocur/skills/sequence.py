@@ -123,12 +123,18 @@ class Sequence:
 
     def run(self, sim: Simulator) -> Episode:
         start = sim.physics.state()
-        body = [i for i, s in enumerate(self.stages) if s.body_contact]
         return sim.run(
             lambda landing, k: self._control(landing, k, start),
-            allow_body_contact=(lambda k: k in body) if body else (lambda k: False),
+            allow_body_contact=self.body_contact_allowed,
             track_height=True,
         )
+
+    def body_contact_allowed(self, k: int) -> bool:
+        """Whether the body may touch the ground while action ``k`` (0-based, already emitted)
+        runs: where its stage's motion allows it (a roll). An action's index is its stage's
+        only until a ramp hop repeats; in a chain, the rolls after one were judged as if the
+        stage before them, and every body contact in them was a fall."""
+        return self.stages[self._emitted[k]].body_contact
 
     def _next_stage(self) -> int:
         """The stage of the next action: the one after the last, or the last again where it is
