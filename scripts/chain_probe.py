@@ -153,7 +153,7 @@ def answering_points(model, n: int, requests: int = BOX_REQUESTS) -> list[int]:
 
     Not the points inside the box: a request is answered by the nearest point among those
     within one scale of its hop speed, so a box of 0.28-0.34 m/s hops can be answered wholly by
-    points learned at 0.20 m/s (C1, seed 1: 90 points answer its requests, none lies inside)."""
+    points learned at 0.20 m/s (C1, seed 1: 93 points answer its requests, none lies inside)."""
     if model.verified:
         rng = np.random.default_rng(0)
         ids = sorted(
