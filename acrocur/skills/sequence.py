@@ -132,8 +132,8 @@ class Sequence:
     def body_contact_allowed(self, k: int) -> bool:
         """Whether the body may touch the ground while action ``k`` (0-based, already emitted)
         runs: where its stage's motion allows it (a roll). An action's index is its stage's
-        only until a ramp hop repeats; in a chain, the rolls after one were judged as if the
-        stage before them, and every body contact in them was a fall."""
+        only until a ramp hop repeats (in a chain, until its gait reaches the next skill's
+        speed); judged by the stage of their index, the rolls after one fell on touching."""
         return self.stages[self._emitted[k]].body_contact
 
     def _next_stage(self) -> int:
