@@ -82,9 +82,11 @@ def versions() -> dict[str, str]:
 def changed_versions(doc: dict[str, Any], now: dict[str, str] | None = None) -> str | None:
     """What differs between the versions a run started with and ``now`` (this process's by
     default), among those that shape its trials ("mujoco 4.0.1 → 4.1.0"); None where nothing
-    does or the run did not record them."""
+    does, or where either side did not record them (a run or session from before they were)."""
     then, now = doc.get("versions") or {}, versions() if now is None else now
-    changed = [f"{k} {then[k]} → {now[k]}" for k in SHAPING if k in then and then[k] != now[k]]
+    changed = [
+        f"{k} {then[k]} → {now[k]}" for k in SHAPING if k in then and k in now and then[k] != now[k]
+    ]
     return ", ".join(changed) or None
 
 

@@ -287,6 +287,11 @@ def test_a_resume_under_another_simulator_is_named_and_the_run_keeps_both_versio
     assert report["versions_changed"] == [f"session 1: {change}", f"session 2: {change}"]
     table = runner.invoke(cli, ["report", str(run)]).stdout
     assert "versions: mujoco 3.0.0" in table and f"session 2: {change}" in table
+    # a run from before sessions kept their versions reads as it did
+    del doc["sessions"][0]["versions"]
+    (run / "run.toml").write_text(tomli_w.dumps(doc))
+    report = json.loads(runner.invoke(cli, ["report", str(run), "--json"]).stdout)
+    assert report["versions_changed"] == []
     # the same versions: no warning
     again = tmp_path / "again"
     shutil.copytree(learned_run, again)
