@@ -95,6 +95,8 @@ def jittered(sim, item) -> list[float]:
     skill = make_skill(spec.skill, sim.morph)
     skill.bind(spec.context)
     seq = skill.sequence(spec)
+    if seq.gaits is None:
+        raise ValueError(f"trial {trial_id} has no fitted recovery: its hops are not on a gait")
     sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
     ep = seq.run(sim)
     start = ep.landings[PRE_HOPS - 1].state  # the landing the skill's action starts at
