@@ -67,20 +67,34 @@ def gait_change(sim, item) -> float:
     return float(np.abs(np.diff(e, axis=0)).max())
 
 
+def learned_trial(sim, run, trial_id: int):
+    """(skill bound to its models, spec) of trial ``trial_id`` of ``run``."""
+    spec, _, _ = experience_log.read_trial(Path(run), trial_id)
+    skill = make_skill(spec.skill, sim.morph)
+    skill.bind(spec.context)
+    return skill, spec
+
+
+def replay(sim, skill, spec, **lengths):
+    """(sequence, episode) of the trial done again from its gait's landing pose, with
+    ``lengths`` (``pre_hops``, ``recovery_hops``) as :meth:`FromHop.sequence` takes them."""
+    seq = skill.sequence(spec, **lengths)
+    if seq.gaits is None:
+        raise ValueError(
+            f"trial {spec.trial_id} has no fitted recovery: its hops are not on a gait"
+        )
+    sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
+    return seq, seq.run(sim)
+
+
 def hops_stood(sim, item) -> list[int]:
     """Recovery hops that land (of ``hops``) after the skill of trial ``trial_id`` of ``run``,
     done again with 0, 1, … ``later`` more hops on the gait before it (the trial read once)."""
     run, trial_id, later, hops = item
-    spec, _, _ = experience_log.read_trial(Path(run), trial_id)
-    skill = make_skill(spec.skill, sim.morph)
-    skill.bind(spec.context)
+    skill, spec = learned_trial(sim, run, trial_id)
     stood = []
     for extra in range(later + 1):
-        seq = skill.sequence(spec, pre_hops=PRE_HOPS + extra, recovery_hops=hops)
-        if seq.gaits is None:
-            raise ValueError(f"trial {trial_id} has no fitted recovery: its hops are not on a gait")
-        sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
-        ep = seq.run(sim)
+        _, ep = replay(sim, skill, spec, pre_hops=PRE_HOPS + extra, recovery_hops=hops)
         # the landings: one per hop before the skill, the skill's, then the recovery hops'
         stood.append(max(0, len(ep.landings) - (PRE_HOPS + extra + 1)))
     return stood
@@ -91,14 +105,7 @@ def jittered(sim, item) -> list[float]:
     starts, the learned start of trial ``trial_id``'s skill moved by r, from which the skill
     and its recovery hops succeed again (the trial's own stages from there on)."""
     run, trial_id, radii, directions = item
-    spec, _, _ = experience_log.read_trial(Path(run), trial_id)
-    skill = make_skill(spec.skill, sim.morph)
-    skill.bind(spec.context)
-    seq = skill.sequence(spec)
-    if seq.gaits is None:
-        raise ValueError(f"trial {trial_id} has no fitted recovery: its hops are not on a gait")
-    sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
-    ep = seq.run(sim)
+    seq, ep = replay(sim, *learned_trial(sim, run, trial_id))
     start = ep.landings[PRE_HOPS - 1].state  # the landing the skill's action starts at
     e0, soles = landing_vector(start), sole_ids(sim)
     rng = np.random.default_rng(trial_id)
