@@ -404,6 +404,7 @@ def run_phase(
             )
             curriculum.next_batch = next_batch
             curriculum.next_trial = max((s.trial_id for s, _ in pairs), default=-1) + 1
+            progress.count_from(curriculum.next_trial)
             curriculum.drive(skill, p)
     summary = f"{skill_name} {phase}: {p.used} trials"
     if phase == "achieve":

@@ -24,10 +24,20 @@ class Progress:
         self.done = 0
         self._last = 0.0
         self._first: int | None = None  # trials already done when this process started
+        self.offset = 0  # trials of the run that are not this work's (see count_from)
+
+    def count_from(self, trials: int) -> None:
+        """Count this work's trials from the run's ``trials``-th: a phase by hand on a run
+        that holds trials already shows its own (its ``--trials`` is the total), not the
+        run's."""
+        self.offset = trials
 
     def __call__(self, skill: str, phase: str, done: int, successes: int) -> None:
+        """``done``: the run's trials so far (shown from ``count_from``); ``successes``: as
+        the caller counts them."""
         if self._first is None:
             self._first = done
+        done -= self.offset
         self.done = done
         now = time.monotonic()
         if not self.enabled:
@@ -54,7 +64,7 @@ class Progress:
     @property
     def rate(self) -> float:
         """Trials per second simulated by this process (replayed batches do not count)."""
-        fresh = self.done - (self._first or 0)
+        fresh = self.done - ((self._first or 0) - self.offset)
         return fresh / self.elapsed if self.elapsed > 0 else 0.0
 
     def close(self) -> None:

@@ -21,6 +21,11 @@ def test_the_three_phases_by_hand_build_a_model(tmp_path):
         assert result.exit_code == 0, result.output
         assert result.stdout.startswith(f"hop {phase}:")
         outputs.append(result.stdout)
+        # its progress counts the phase's own trials, not the run's (it showed "94/64")
+        counts = [w for w in result.stderr.split() if "/" in w and w.split("/")[0].isdigit()]
+        assert counts and all(int(a) <= int(n) for a, _ in (c.split("/") for c in counts))
+        if phase != "achieve":  # achieve stops at its first success
+            assert counts[-1] == f"{n}/{n}"
     report = json.loads(runner.invoke(cli, ["report", run, "--json"]).stdout)
     achieved = int(outputs[0].split(":")[1].split()[0])
     assert report["trials"] == 30 + achieved + 64 + 40
