@@ -319,8 +319,11 @@ def query_chain(
     skill = make_skill("acrobatics", morph)
     skill.bind(trial_context(run_dir, skill))
     context = trial_context(run_dir, skill, skill.carried)
+    # the points the run's chains phase qualified, where it has run (phases/chains.py)
+    learned = run_dir / "models" / "acrobatics.json"
+    qualified = skill_model.load(run_dir, "acrobatics").qualified if learned.is_file() else None
     try:
-        chain = skill.sample_chain(np.random.default_rng(seed))
+        chain = skill.sample_chain(np.random.default_rng(seed), qualified=qualified)
     except ValueError as e:
         raise RunError(f"{run_dir}: {e}") from None
     answer: dict[str, Any] = {

@@ -285,13 +285,16 @@ class ChainReliability:
     """What the acrobatics skill learns: how reliably random chains of the skills succeed.
 
     It answers no request of its own (a chain is drawn from the chained skills' models); its
-    "range" is empty and its reliability is the share of chains that succeeded."""
+    "range" is empty and its reliability is the share of chains that succeeded. ``qualified``:
+    per chained skill, the trial ids of its points that qualified, the only ones its chains
+    draw (None: every point, as where none qualified)."""
 
     skill: str
     skills: list[str]  # the skills its chains were drawn from
     reliability: float | None
     validation: dict[str, Any] = field(default_factory=dict)
     trial_ids: list[int] = field(default_factory=list)
+    qualified: dict[str, list[int]] | None = None
     params: tuple[str, ...] = ()
     range: dict[str, list[float]] = field(default_factory=dict)
 
@@ -308,12 +311,18 @@ class ChainReliability:
             "reliability": self.reliability,
             "validation": self.validation,
             "trial_ids": self.trial_ids,
+            "qualified": self.qualified,
         }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ChainReliability:
         return cls(
-            d["skill"], d["skills"], d.get("reliability"), d.get("validation", {}), d["trial_ids"]
+            d["skill"],
+            d["skills"],
+            d.get("reliability"),
+            d.get("validation", {}),
+            d["trial_ids"],
+            d.get("qualified"),
         )
 
 

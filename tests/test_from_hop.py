@@ -31,7 +31,7 @@ from acrocur.phases.generalize_nearest import (
 )
 from acrocur.run_folder import RunError
 from acrocur.simulator import Simulator
-from acrocur.skill_model import NearestModel, Point
+from acrocur.skill_model import ChainReliability, NearestModel, Point
 from acrocur.skills import make_skill
 from acrocur.skills.from_hop import PRE_HOPS
 from acrocur.trial import TrialSpec
@@ -375,11 +375,14 @@ def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
     assert _rows(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences") == before
 
 
-def test_chains_are_drawn_inside_the_verified_ranges_and_their_share_is_the_reliability(
+def test_chains_qualify_their_points_first_then_draw_only_those_inside_the_verified_ranges(
     c1, hop_flip_skill_run
 ):
+    """The chains phase runs each candidate point once with a long recovery ("qualify"), then
+    random chains of the points that qualified ("chains"), whose share is the reliability."""
     from acrocur.experience_log import model_text
     from acrocur.phases.chains import Chains
+    from acrocur.skills.acrobatics import HOLD_HOPS, QUALIFY_HOPS
 
     run = hop_flip_skill_run
     models = {n: skill_model.load(run, n) for n in ("hop", "flip", "hop-flip")}
@@ -389,27 +392,111 @@ def test_chains_are_drawn_inside_the_verified_ranges_and_their_share_is_the_reli
         models["hop-flip"].verified = {k: tuple(v) for k, v in asked.items()}
     acro = make_skill("acrobatics", c1)
     acro.bind(tuple((n, model_text(m.to_dict())) for n, m in models.items()))
-    phase = Chains(acro, seed=(1, 4, 0), budget=4)
-    drafts = phase.ask(0)
-    assert len(drafts) == 4
+    # the candidates: the flip's anchors in its range, the hop-flip points answering its box
+    points = {p.trial_id: p for p in models["hop-flip"].points}
+    for link in acro.candidates("hop-flip"):
+        p = points[link["trial_id"]]
+        assert link["init"] == {"speed": p.values[0]}
+        assert link["request"] == {"length": p.values[1], "height": p.values[2]}
+    flips = {a.trial_id: a for a in models["flip"].anchors}
+    for link in acro.candidates("flip"):
+        assert models["flip"].in_range(flips[link["trial_id"]].s)
+
+    phase = Chains(acro, seed=(1, 4, 0), budget=6)
+    assert phase.name == "qualify" and len(phase.candidates) == 3  # half the budget at most
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
     hop_only = (("hop", model_text(models["hop"].to_dict())),)
-    specs, outs = [], []
-    for i, d in enumerate(drafts):
-        chain = json.loads(d.chain)
+
+    def run_batch(batch: int):
+        drafts = phase.ask(batch)
+        specs = [
+            TrialSpec(
+                10 * batch + i, "acrobatics", phase.name, d.action, context=hop_only, chain=d.chain
+            )
+            for i, d in enumerate(drafts)
+        ]
+        outs = [acro.run_trial(sim, spec) for spec in specs]
+        phase.tell(specs, outs)
+        return [json.loads(d.chain) for d in drafts], outs
+
+    chains, outs = run_batch(0)
+    assert [c[0]["trial_id"] for c in chains] == [c["trial_id"] for c in phase.candidates]
+    for chain, link in zip(chains, phase.candidates, strict=True):
+        # as a chain does it; a skill from a hop twice, the second after a ramp back to its
+        # speed; then the long recovery
+        assert len(chain) == (1 if link["skill"] == "flip" else 2)
+        assert all(c["action"] == link["action"] for c in chain)
+        last = chain[-1]
+        assert last["recovery_hops"] == QUALIFY_HOPS and last["toward"] == acro.chain_speed()
+        stages = [s.label for s in acro.stages(chain)]
+        after = f"after {link['skill']} #{len(chain)}"
+        assert sum(x.startswith("recovery hop") and x.endswith(after) for x in stages) == (
+            QUALIFY_HOPS
+        )
+    qualified = {c[0]["trial_id"] for c, o in zip(chains, outs, strict=True) if o.success}
+    assert phase.name == "chains"
+    assert sorted(qualified) == sorted(sum(phase.qualified.values(), []))
+
+    chains, outs = run_batch(1)
+    assert len(chains) == 3
+    later = any(phase.qualified[n] for n in phase.qualified if n != "flip")
+    for chain in chains:
         assert len(chain) == 5 and all(c["skill"] != "flip" for c in chain[1:])
-        for c in chain:
+        for i, c in enumerate(chain):
             box = models[c["skill"]].range
             assert all(box[k][0] <= v <= box[k][1] for k, v in c["request"].items())
-            assert c["init"] == models[c["skill"]].approach(c["request"])
-        spec = TrialSpec(i, "acrobatics", "chains", d.action, context=hop_only, chain=d.chain)
-        specs.append(spec)
-        outs.append(acro.run_trial(sim, spec))
-    phase.tell(specs, outs)
-    assert phase.model.reliability == sum(o.success for o in outs) / 4
-    assert phase.model.validation["trials"] == 4
+            if later:  # only qualified points; where none of a hop-flip did, every point
+                assert c["trial_id"] in phase.qualified[c["skill"]]
+            if i > 0:  # the gait held HOLD_HOPS more hops before a skill from a hop
+                label = f"before {c['skill']} #{i + 1}"
+                hops = [
+                    s
+                    for s in acro.stages(chain)
+                    if s.label.startswith("hop ") and s.label.endswith(label)
+                ]
+                assert len(hops) == PRE_HOPS + HOLD_HOPS
+    assert phase.model.reliability == sum(o.success for o in outs) / 3
+    assert phase.model.validation["trials"] == 3
+    assert phase.model.validation["candidates"] == 3
     again = skill_model.model_from_dict(json.loads(json.dumps(phase.model.to_dict())))
     assert again.to_dict() == phase.model.to_dict()
+
+
+def test_an_acrobatics_query_draws_the_points_its_chains_phase_qualified(
+    hop_flip_skill_run, tmp_path
+):
+    """acrobatics.json keeps the qualified points; a query chains those alone, and where no
+    hop-flip or hop-roll point qualified, every point (a flip alone makes no chain)."""
+    run = tmp_path / "run"
+    shutil.copytree(hop_flip_skill_run, run)
+    model = skill_model.load(run, "hop-flip")
+    if not model.range:  # a run this small may verify no box: chain in the box it asked in
+        model.verified = {k: tuple(v) for k, v in model.validation["asked_in"].items()}
+        skill_model.save(run, model)
+    flip = skill_model.load(run, "flip")
+    anchor = next(a for a in flip.anchors if flip.in_range(a.s))
+    point = model.points[len(model.points) // 2]
+
+    def drawn(qualified):
+        skill_model.save(
+            run, ChainReliability("acrobatics", ["flip", "hop-flip"], 0.5, qualified=qualified)
+        )
+        links = []
+        for seed in range(8):
+            links += learning.query_chain(run, seed)["chain"]
+        return links
+
+    links = drawn({"flip": [anchor.trial_id], "hop-flip": [point.trial_id]})
+    assert {c["skill"] for c in links} >= {"hop-flip"}
+    for c in links:
+        if c["skill"] == "hop-flip":
+            assert c["approach"] == {"speed": point.values[0]}
+    speeds = {
+        c["approach"]["speed"]
+        for c in drawn({"flip": [anchor.trial_id], "hop-flip": []})
+        if c["skill"] == "hop-flip"
+    }
+    assert len(speeds) > 1  # no hop-flip qualified: every point again
 
 
 def test_acrobatics_has_no_phase_to_run_by_hand(hop_flip_skill_run):

@@ -14,10 +14,19 @@ tolerance of their request (``on_target``), and each skill's length and height (
 
 The trial's spec carries the chain with the actions as drawn (``TrialSpec.chain``), so a row
 replays without the models.
+
+**What makes a chain hold** (docs/decisions.md, "Acrobatics"): a skill from a hop magnifies a
+change of its start many times over at its landing, and its recovery was judged over 5 hops.
+So each skill from a hop holds its gait ``HOLD_HOPS`` hops more before it (the slow gaits
+settle: the start comes back to the one its point was judged from), and a chain draws only
+*qualified* points (:meth:`candidates`, run once each by the chains phase with
+:meth:`qualifying_chain`): those that, from that start, succeed twice in a row, the second
+after their own recovery and a ramp back, and then hop on for ``QUALIFY_HOPS`` recovery hops.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from typing import Any
 
@@ -25,8 +34,9 @@ import numpy as np
 
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
-from acrocur.recovery import RecoveryModel
+from acrocur.recovery import RECOVERY_HOPS, RecoveryModel
 from acrocur.simulator import Simulator
+from acrocur.skill_model import ChainModel, NearestModel
 from acrocur.skills.base import Skill, trial_outcome
 from acrocur.skills.from_hop import PRE_HOPS
 from acrocur.skills.sequence import Sequence, Stage
@@ -37,6 +47,14 @@ CHAINED = ("flip", "hop-flip", "hop-roll")
 RAMP_HOPS = 3  # hops between one skill's recovery and the next one's hops at αv
 RAMP_MOST = 60  # hops the last may take to reach αv: 3 m/s to 0.1 m/s, 0.1 m/s every 2 hops
 ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from their start
+# Hops on the gait at αv before a skill from a hop, beyond the PRE_HOPS it was learned with.
+# Measured on C1 (seed 1), the chains phase with its points qualified under the same hold: 5
+# more hops, 27 % of 1,862 chains succeed; 10, 66 %. With a one-link qualification, of 40
+# chains of 5 hop-flips: 0 / 5 / 10 / 20 / 30 more hops, 0 / 4 / 13 / 11 / 11 succeed; without
+# qualified points, 10 more hops make 0 of 40.
+HOLD_HOPS = 10
+QUALIFY_HOPS = 20  # recovery hops a qualifying trial asks of its point (a skill's trial: 5)
+QUALIFY_REQUESTS = 2000  # random requests in a box: the points answering them are candidates
 
 
 class Acrobatics(Skill):
@@ -71,28 +89,110 @@ class Acrobatics(Skill):
         """The chained skills whose bound models have a verified range."""
         return [n for n in CHAINED if n in self._models and self.bound(n).range]
 
-    def sample_chain(self, rng: np.random.Generator, n: int = CHAIN_LENGTH) -> list[dict]:
+    def sample_chain(
+        self,
+        rng: np.random.Generator,
+        n: int = CHAIN_LENGTH,
+        qualified: dict[str, list[int]] | None = None,
+    ) -> list[dict]:
         """A random chain of ``n`` skills from the bound models: [{skill, init, request,
-        action}], parameters uniform in each model's verified range."""
+        action}], parameters uniform in each model's verified range. With ``qualified`` (trial
+        ids of the candidates that qualified, per skill), each request is answered by the
+        nearest qualified point, and only skills with one are drawn; where no hop-flip or
+        hop-roll point qualified, every point."""
         usable = self.chainable()
+        if qualified is not None and any(qualified.get(s) for s in usable if s != "flip"):
+            usable = [s for s in usable if qualified.get(s)]
+        else:
+            qualified = None
         later = [s for s in usable if s != "flip"]
         if not later:
             raise ValueError("no hop-flip or hop-roll model with a verified range to chain")
+        models = {
+            name: self._restricted(name, None if qualified is None else qualified[name])
+            for name in usable
+        }
         chain = []
         for i in range(n):
             pool = usable if i == 0 else later
             name = pool[int(rng.integers(len(pool)))]
-            model = self.bound(name)
+            model = models[name]
             values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in model.range.items()}
-            chain.append(
-                {
-                    "skill": name,
-                    "init": model.approach(values),  # the learned approach nearest the request
-                    "request": values,
-                    "action": model.answer(values).to_list(),
-                }
-            )
+            link = {
+                "skill": name,
+                "init": model.approach(values),  # the learned approach nearest the request
+                "request": values,
+                "action": model.answer(values).to_list(),
+            }
+            point = _point(model, values)
+            if point is not None:  # the trial whose action it is: SQL can ask which fail
+                link["trial_id"] = point
+            chain.append(link)
         return chain
+
+    def _restricted(self, name: str, ids: list[int] | None):
+        """Skill ``name``'s bound model, answering from the points (or anchors) of trials
+        ``ids`` only (None: all)."""
+        model = self.bound(name)
+        if ids is None:
+            return model
+        keep = set(ids)
+        if isinstance(model, NearestModel):
+            return dataclasses.replace(
+                model, points=[p for p in model.points if p.trial_id in keep]
+            )
+        return _NearestAnchor(model, [a for a in model.anchors if a.trial_id in keep])
+
+    # --- qualifying --------------------------------------------------------------------------
+    def candidates(self, name: str) -> list[dict]:
+        """The links a chain may draw from skill ``name``'s model, to be qualified: a nearest
+        model's points that answer ``QUALIFY_REQUESTS`` random requests in its verified box (a
+        box may be answered by points outside it), or a chain model's anchors in its verified
+        range; each as a chain link with the ``trial_id`` of its point."""
+        model = self.bound(name)
+        if isinstance(model, ChainModel):
+            lo, hi = model.verified
+            chosen = [(a.trial_id, {model.param: a.s}, {}, a.action) for a in model.anchors]
+            chosen = [c for c in chosen if lo <= c[1][model.param] <= hi]
+        else:
+            # Measured on C1 (seed 1): of the 93 points that answer its box, 10 qualify and 66 %
+            # of chains succeed; of the 255 within a speed scale of the box, 27 and 64 %.
+            rng = np.random.default_rng(0)
+            ids = {
+                model.nearest(
+                    {k: rng.uniform(lo, hi) for k, (lo, hi) in model.range.items()}
+                ).trial_id
+                for _ in range(QUALIFY_REQUESTS)
+            }
+            chosen = []
+            for p in model.points:
+                if p.trial_id in ids:
+                    values = dict(zip(model.params, p.values, strict=True))
+                    init = {k: values.pop(k) for k in model.init_params}
+                    chosen.append((p.trial_id, values, init, p.action))
+        return [
+            {
+                "skill": name,
+                "init": init,
+                "request": request,
+                "action": action.to_list(),
+                "trial_id": tid,
+            }
+            for tid, request, init, action in sorted(chosen, key=lambda c: c[0])
+        ]
+
+    def chain_speed(self) -> float:
+        """m/s: where a qualifying trial's recovery heads, as a chain's heads for its next
+        skill: the middle of the chained hop-flip and hop-roll speed ranges."""
+        ranges = [self.bound(n).range["speed"] for n in self.chainable() if n != "flip"]
+        return float(np.mean([(lo + hi) / 2 for lo, hi in ranges]))
+
+    def qualifying_chain(self, link: dict) -> list[dict]:
+        """``link``'s skill as a chain does it; a skill from a hop then again, after its own
+        recovery and a ramp back to its speed, as a later link of a chain; the last followed
+        by ``QUALIFY_HOPS`` recovery hops heading for :meth:`chain_speed`."""
+        last = {**link, "recovery_hops": QUALIFY_HOPS, "toward": self.chain_speed()}
+        return [last] if link["skill"] == "flip" else [link, last]
 
     @staticmethod
     def chain_text(chain: list[dict]) -> str:
@@ -109,8 +209,9 @@ class Acrobatics(Skill):
                 speed = link["init"]["speed"]
                 if i > 0:  # from the recovery hops' speed to this skill's, a step at a time
                     stages += Sequence.ramp(speed, RAMP_HOPS, before=label, most=RAMP_MOST)
-                # as it was learned: on the gait at αv where a fitted recovery brings a library
-                stages += Sequence.hops(speed, PRE_HOPS, before=label, on_gait=fallback is not None)
+                # as it was qualified: on the gait at αv where a fitted recovery brings a library
+                hops = PRE_HOPS + HOLD_HOPS
+                stages += Sequence.hops(speed, hops, before=label, on_gait=fallback is not None)
             stages.append(
                 Stage(
                     "skill",
@@ -121,8 +222,10 @@ class Acrobatics(Skill):
                     recovery=recoveries.get(link["skill"]) or fallback,
                 )
             )
-            after = chain[i + 1]["init"].get("speed") if i + 1 < len(chain) else None
-            stages += Sequence.recovery(after=label, toward=after)
+            # toward the next skill's speed; a qualifying trial's one link names its own
+            after = chain[i + 1]["init"].get("speed") if i + 1 < len(chain) else link.get("toward")
+            n = link.get("recovery_hops", RECOVERY_HOPS)
+            stages += Sequence.recovery(n, after=label, toward=after)
         return stages
 
     def _fallback(self, recoveries: dict) -> RecoveryModel | None:
@@ -165,3 +268,28 @@ def _tolerance(skill: str) -> dict[str, float]:
     from acrocur.skills import skill_class  # the registry imports this module
 
     return skill_class(skill).tolerance
+
+
+class _NearestAnchor:
+    """A chain model (the flip's) answering with its nearest anchor among ``anchors``, never a
+    blend: a blend was not qualified."""
+
+    def __init__(self, model: ChainModel, anchors: list):
+        self.range, self.param, self.anchors = model.range, model.param, anchors
+
+    def approach(self, request: dict[str, float]) -> dict[str, float]:
+        return {}
+
+    def nearest(self, request: dict[str, float]):
+        v = request[self.param]
+        return min(self.anchors, key=lambda a: (abs(a.s - v), a.trial_id))
+
+    def answer(self, request: dict[str, float]) -> Action:
+        return self.nearest(request).action
+
+
+def _point(model, request: dict[str, float]) -> int | None:
+    """The trial id of the stored success that answers ``request``; None for a blend."""
+    if isinstance(model, (NearestModel, _NearestAnchor)):
+        return model.nearest(request).trial_id
+    return None
