@@ -3,14 +3,14 @@
 A chain of ``CHAIN_LENGTH`` skills is drawn from the run's learned models: each skill with a
 verified range, its parameters uniform in that range, its action the model's answer. A flip
 starts from rest, so it may open a chain only; each hop-flip or hop-roll is done as it was
-learned, after ``PRE_HOPS`` hops at its speed αv. Between them the skill before recovers
-(``recovery.py``; each with the R it was learned with) heading for that speed αv, and
-then ramps on at the recovery's pace until it is there (``RAMP_MOST`` hops at most; a jump from
-a 3 m/s landing to a slow hop falls). Without a fitted recovery, ``RAMP_HOPS`` hops change the
-speed evenly from the rule's. A chain succeeds when every stage lands on its foot and every
-skill turns fully; its measures say how many skills landed (``landed``) and how many came within
-tolerance of their request (``on_target``), and each skill's length and height (``length_1``,
-``height_1``, …).
+learned, after ``PRE_HOPS`` hops at its speed αv and ``HOLD_HOPS`` more (below). Between
+them the skill before recovers (``recovery.py``; each with the R it was learned with) heading
+for that speed αv, and then ramps on at the recovery's pace until it is there (``RAMP_MOST``
+hops at most; a jump from a 3 m/s landing to a slow hop falls). Without a fitted recovery,
+``RAMP_HOPS`` hops change the speed evenly from the rule's. A chain succeeds when every stage
+lands on its foot and every skill turns fully; its measures say how many skills landed
+(``landed``) and how many came within tolerance of their request (``on_target``), and each
+skill's length and height (``length_1``, ``height_1``, …).
 
 The trial's spec carries the chain with the actions as drawn (``TrialSpec.chain``), so a row
 replays without the models.
@@ -222,7 +222,7 @@ class Acrobatics(Skill):
                     recovery=recoveries.get(link["skill"]) or fallback,
                 )
             )
-            # toward the next skill's speed; a qualifying trial's one link names its own
+            # toward the next skill's speed; the last link of a qualifying chain names its own
             after = chain[i + 1]["init"].get("speed") if i + 1 < len(chain) else link.get("toward")
             n = link.get("recovery_hops", RECOVERY_HOPS)
             stages += Sequence.recovery(n, after=label, toward=after)
