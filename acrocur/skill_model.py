@@ -287,7 +287,7 @@ class ChainReliability:
     It answers no request of its own (a chain is drawn from the chained skills' models); its
     "range" is empty and its reliability is the share of chains that succeeded. ``qualified``:
     per chained skill, the trial ids of its points that qualified, the only ones its chains
-    draw (None: every point, as where none qualified)."""
+    draw (None, or none of a hop-flip or hop-roll: they draw every point)."""
 
     skill: str
     skills: list[str]  # the skills its chains were drawn from
