@@ -417,7 +417,10 @@ def test_chains_qualify_their_points_first_then_draw_only_those_inside_the_verif
         ]
         outs = [acro.run_trial(sim, spec) for spec in specs]
         phase.tell(specs, outs)
+        told.append((specs, outs))
         return [json.loads(d.chain) for d in drafts], outs
+
+    told = []
 
     chains, outs = run_batch(0)
     assert [c[0]["trial_id"] for c in chains] == [c["trial_id"] for c in phase.candidates]
@@ -460,6 +463,13 @@ def test_chains_qualify_their_points_first_then_draw_only_those_inside_the_verif
     assert phase.model.validation["candidates"] == 3
     again = skill_model.model_from_dict(json.loads(json.dumps(phase.model.to_dict())))
     assert again.to_dict() == phase.model.to_dict()
+    # a resumed run replays the logged batches: the same asks, phase names and model
+    replayed = Chains(acro, seed=(1, 4, 0), budget=6)
+    for batch, (specs, outs) in enumerate(told):
+        assert replayed.name == specs[0].phase
+        assert [d.chain for d in replayed.ask(batch)] == [s.chain for s in specs]
+        replayed.tell(specs, outs)
+    assert replayed.model.to_dict() == phase.model.to_dict()
 
 
 def test_an_acrobatics_query_draws_the_points_its_chains_phase_qualified(
