@@ -330,7 +330,10 @@ def query_chain(
         "skill": "acrobatics",
         "seed": seed,
         "chain": [
-            {"skill": c["skill"], "request": c["request"], "approach": c["init"]} for c in chain
+            {"skill": c["skill"], "request": c["request"], "approach": c["init"]}
+            # the stored success whose action it is (a flip's blend has none)
+            | ({"trial_id": c["trial_id"]} if "trial_id" in c else {})
+            for c in chain
         ],
     }
     if simulate:

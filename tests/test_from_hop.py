@@ -501,6 +501,7 @@ def test_an_acrobatics_query_draws_the_points_its_chains_phase_qualified(
     for c in links:
         if c["skill"] == "hop-flip":
             assert c["approach"] == {"speed": point.values[0]}
+        assert c["trial_id"] == (point if c["skill"] == "hop-flip" else anchor).trial_id
     speeds = {
         c["approach"]["speed"]
         for c in drawn({"flip": [anchor.trial_id], "hop-flip": []})
