@@ -320,8 +320,8 @@ def query_chain(
     skill.bind(trial_context(run_dir, skill))
     context = trial_context(run_dir, skill, skill.carried)
     # the points the run's chains phase qualified, where it has run (phases/chains.py)
-    learned = run_dir / "models" / "acrobatics.json"
-    qualified = skill_model.load(run_dir, "acrobatics").qualified if learned.is_file() else None
+    learned = skill_model.model_path(run_dir, "acrobatics").is_file()
+    qualified = skill_model.load(run_dir, "acrobatics").qualified if learned else None
     try:
         chain = skill.sample_chain(np.random.default_rng(seed), qualified=qualified)
     except ValueError as e:

@@ -236,6 +236,15 @@ class NearestModel:
         point = self.nearest(request)
         return {k: point.values[self.params.index(k)] for k in self.init_params}
 
+    def answering(self, requests: int) -> set[int]:
+        """Trial ids of the points that answer ``requests`` random requests in the verified box
+        (drawn with a generator of seed 0): a box may be answered by points outside it."""
+        rng = np.random.default_rng(0)
+        return {
+            self.nearest({k: rng.uniform(*self.verified[k]) for k in self.params}).trial_id
+            for _ in range(requests)
+        }
+
     def covers(self, request: dict[str, float]) -> bool:
         return self.verified is not None and all(
             lo <= request[k] <= hi for k, (lo, hi) in self.verified.items()

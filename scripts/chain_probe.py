@@ -164,13 +164,7 @@ def answering_points(model, n: int, requests: int = BOX_REQUESTS) -> list[int]:
     within one scale of its hop speed, so a box of 0.28-0.34 m/s hops can be answered wholly by
     points learned at 0.20 m/s (C1, seed 1: 93 points answer its requests, none lies inside)."""
     if model.verified:
-        rng = np.random.default_rng(0)
-        ids = sorted(
-            {
-                model.nearest({k: rng.uniform(*model.verified[k]) for k in model.params}).trial_id
-                for _ in range(requests)
-            }
-        )
+        ids = sorted(model.answering(requests))
     else:
         ids = [p.trial_id for p in model.points]
     if len(ids) > n:

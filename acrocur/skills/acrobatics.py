@@ -157,13 +157,7 @@ class Acrobatics(Skill):
         else:
             # Measured on C1 (seed 1): of the 93 points that answer its box, 10 qualify and 66 %
             # of chains succeed; of the 255 within a speed scale of the box, 27 and 64 %.
-            rng = np.random.default_rng(0)
-            ids = {
-                model.nearest(
-                    {k: rng.uniform(lo, hi) for k, (lo, hi) in model.range.items()}
-                ).trial_id
-                for _ in range(QUALIFY_REQUESTS)
-            }
+            ids = model.answering(QUALIFY_REQUESTS)
             chosen = []
             for p in model.points:
                 if p.trial_id in ids:
