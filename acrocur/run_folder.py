@@ -20,7 +20,7 @@ from typing import Any
 import mujoco
 import tomli_w
 
-from acrocur import blas_kernels
+from acrocur import cpu_kernels
 from acrocur import morphology as morphology_mod
 from acrocur.atomic_file import write_text
 from acrocur.morphology import Morphology
@@ -60,8 +60,8 @@ class RunConfig:
 # What shapes a trial's numbers: the simulator, and the numerics of the gaits' LQR and of CMA-ES,
 # down to the BLAS kernels they run on. A trial is chaotic in them (C1, seed 1, 4,000 hop and
 # flip trials: the flip verified 0.63-2.74 m under MuJoCo 4.0.1 and 1.24-2.95 m under 4.1.0,
-# the code and seed the same; 0.61-2.53 m on SkylakeX's kernels, blas_kernels.py).
-SHAPING = ("mujoco", "numpy", "scipy", "cma", "openblas")
+# the code and seed the same; 0.61-2.53 m on OpenBLAS's SkylakeX kernels, cpu_kernels.py).
+SHAPING = ("mujoco", "numpy", "scipy", "cma", "openblas", "numpy_simd")
 
 
 def versions() -> dict[str, str]:
@@ -77,7 +77,7 @@ def versions() -> dict[str, str]:
         "numpy": version("numpy"),
         "scipy": version("scipy"),
         "cma": version("cma"),
-        "openblas": blas_kernels.loaded(),  # the kernels, which shape trials as versions do
+        **cpu_kernels.loaded(),  # the kernels, which shape trials as versions do
         "python": platform.python_version(),
     }
 

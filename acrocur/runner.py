@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Protocol
 
+from acrocur import cpu_kernels
 from acrocur.morphology import Morphology
 from acrocur.simulator import Simulator
 from acrocur.skills import Skill, make_skill
@@ -157,14 +158,19 @@ class RayRunner:
             raise RunnerError("--backend ray needs Ray: pip install 'acrocur[ray]'") from None
         self._ray = ray
         if not ray.is_initialized():
+            # Ray's workers are fresh processes that load numpy before acrocur: they get the
+            # kernels pinned here from their start (cpu_kernels.py)
+            pinned = {k: os.environ[k] for k in cpu_kernels.VARIABLES if k in os.environ}
+            env = {"env_vars": pinned} if pinned else None
             if address:
-                ray.init(address=address, log_to_driver=False)
+                ray.init(address=address, log_to_driver=False, runtime_env=env)
             else:
                 ray.init(
                     num_cpus=workers or os.cpu_count() or 1,
                     include_dashboard=False,
                     _node_ip_address="127.0.0.1",
                     log_to_driver=False,
+                    runtime_env=env,
                 )
         self.workers = int(ray.cluster_resources().get("CPU", 1))
         self._morph = ray.put(morph)
