@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
+import functools
 import hashlib
 import json
 import tomllib
@@ -181,6 +182,9 @@ def landing_table(outcomes: Sequence[TrialOutcome]) -> pa.Table:
     return pa.Table.from_pylist(rows, schema=LANDING_SCHEMA)
 
 
+# A batch's trials share a context of models as JSON text, hundreds of kB; hashing it for each
+# row and each file check was a third of the main process's time while the workers waited.
+@functools.lru_cache(maxsize=16)
 def context_digest(context: tuple[tuple[str, str], ...]) -> str | None:
     """A short digest of a trial's context, None for none."""
     if not context:
@@ -191,7 +195,7 @@ def context_digest(context: tuple[tuple[str, str], ...]) -> str | None:
 def write_context(run_dir: Path, context: tuple[tuple[str, str], ...]) -> None:
     """Keep a context as RUN/contexts/DIGEST.json, once (written aside, then renamed)."""
     path = Path(run_dir) / CONTEXTS / f"{context_digest(context)}.json"
-    if path.exists():
+    if path.exists():  # the batch's other trials, or an earlier batch, wrote it
         return
     write_text(path, json.dumps({name: json.loads(text) for name, text in context}, indent=1))
 
