@@ -42,8 +42,8 @@ def _probe(**env: str) -> tuple[dict, dict]:
 def test_a_fresh_process_runs_haswells_blas_and_numpys_avx2_loops_and_says_so():
     # -W error::ImportWarning: numpy warns of a feature it cannot disable; none here
     variables, kernels = _probe()
-    assert variables == {"OPENBLAS_CORETYPE": "Haswell"}
-    assert kernels == {"openblas": "Haswell", "numpy_simd": "X86_V3"}
+    assert variables == {"OPENBLAS_CORETYPE": cpu_kernels.PINNED_BLAS}
+    assert kernels == {"openblas": cpu_kernels.PINNED_BLAS, "numpy_simd": cpu_kernels.PINNED_NUMPY}
 
 
 @needs_avx2
