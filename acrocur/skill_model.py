@@ -294,8 +294,9 @@ class ChainReliability:
     """What the acrobatics skill learns: how reliably random chains of the skills succeed.
 
     It answers no request of its own (a chain is drawn from the chained skills' models); its
-    "range" is empty and its reliability is the share of chains that succeeded. ``qualified``:
-    per chained skill, the trial ids of its points that qualified, the only ones its chains
+    "range" is empty and its reliability is the share of chains that succeeded, of those drawn
+    after the phase dropped the points that made chains fail. ``qualified``: per chained skill,
+    the trial ids of its points that qualified and were not dropped, the only ones its chains
     draw (None, or none of a hop-flip or hop-roll: they draw every point)."""
 
     skill: str

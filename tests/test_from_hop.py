@@ -440,10 +440,13 @@ def test_chains_qualify_their_points_first_then_draw_only_those_inside_the_verif
     assert phase.name == "chains"
     assert sorted(qualified) == sorted(sum(phase.qualified.values(), []))
 
-    chains, outs = run_batch(1)
-    assert len(chains) == 3
+    assert phase.pruning  # the first of the 3 chains may drop points, the other 2 measure
+    pruning, _ = run_batch(1)
+    assert len(pruning) == 1 and not phase.pruning
+    chains, outs = run_batch(2)
+    assert len(chains) == 2
     later = any(phase.qualified[n] for n in phase.qualified if n != "flip")
-    for chain in chains:
+    for chain in pruning + chains:
         assert len(chain) == 5 and all(c["skill"] != "flip" for c in chain[1:])
         for i, c in enumerate(chain):
             box = models[c["skill"]].range
@@ -458,8 +461,9 @@ def test_chains_qualify_their_points_first_then_draw_only_those_inside_the_verif
                     if s.label.startswith("hop ") and s.label.endswith(label)
                 ]
                 assert len(hops) == PRE_HOPS + HOLD_HOPS
-    assert phase.model.reliability == sum(o.success for o in outs) / 3
-    assert phase.model.validation["trials"] == 3
+    assert phase.model.reliability == sum(o.success for o in outs) / 2
+    assert phase.model.validation["trials"] == 2
+    assert phase.model.validation["pruning"]["trials"] == 1
     assert phase.model.validation["candidates"] == 3
     again = skill_model.model_from_dict(json.loads(json.dumps(phase.model.to_dict())))
     assert again.to_dict() == phase.model.to_dict()
@@ -470,6 +474,82 @@ def test_chains_qualify_their_points_first_then_draw_only_those_inside_the_verif
         assert [d.chain for d in replayed.ask(batch)] == [s.chain for s in specs]
         replayed.tell(specs, outs)
     assert replayed.model.to_dict() == phase.model.to_dict()
+
+
+def test_a_chain_failure_is_charged_to_the_skill_that_fell_or_whose_landing_the_ramp_lost():
+    from acrocur.skills.acrobatics import Acrobatics
+
+    charged = Acrobatics.charged_link
+    assert charged("fall:body in the hop-flip #3") == 2
+    assert charged("no full turn in the hop-flip #2") == 1
+    assert charged("fall:leg in recovery hop 4 after hop-flip #2") == 1
+    assert charged("fall:leg in speed-change hop 1 before hop-flip #4") == 2  # #3's landing
+    assert charged("fall:leg in hop 7 before hop-flip #2") == 0
+    assert charged("fall:leg in hop 2 before hop-flip #1") == 0  # nothing before the first
+    assert charged(None) is None and charged("diverged at action 3") is None
+
+
+def test_chains_drop_the_qualified_points_that_make_them_fail_then_measure_the_rest(
+    c1, hop_flip_skill_run
+):
+    """The first half of the chains charges each failure to a link; a point charged with more
+    than DROP_RATE of its chains is drawn no more, and the second half, drawn from the rest,
+    is the reliability. Outcomes are made up here (no simulation): one point fails every chain
+    it is in."""
+    from acrocur.experience_log import model_text
+    from acrocur.phases.chains import DROP_AFTER, Chains
+    from acrocur.trial import TrialOutcome
+
+    models = {n: skill_model.load(hop_flip_skill_run, n) for n in ("hop", "flip", "hop-flip")}
+    if not models["hop-flip"].range:
+        asked = models["hop-flip"].validation["asked_in"]
+        models["hop-flip"].verified = {k: tuple(v) for k, v in asked.items()}
+    acro = make_skill("acrobatics", c1)
+    acro.bind(tuple((n, model_text(m.to_dict())) for n, m in models.items()))
+    n_candidates = len(Chains(acro, seed=(1, 4, 0), budget=10_000).candidates)
+    phase = Chains(acro, seed=(1, 4, 0), budget=n_candidates + 400)  # 200 chains a half
+    outcome = lambda t, failure: TrialOutcome(t, failure is None, failure, {}, (), 0.0, 0)  # noqa: E731
+    trial, batch = 0, 0
+    while phase.qualifying:  # every candidate qualifies
+        drafts = phase.ask(batch)
+        specs = [
+            TrialSpec(trial + i, "acrobatics", "qualify", d.action, chain=d.chain)
+            for i, d in enumerate(drafts)
+        ]
+        phase.tell(specs, [outcome(s.trial_id, None) for s in specs])
+        trial, batch = trial + len(specs), batch + 1
+    hop_flips = phase.qualified["hop-flip"]
+    assert len(hop_flips) >= 2
+    bad = hop_flips[0]
+    seen = []
+    while phase.model is None:
+        pruning = phase.pruning
+        drafts = phase.ask(batch)
+        specs, outs = [], []
+        for i, d in enumerate(drafts):
+            chain = json.loads(d.chain)
+            at = next(
+                (
+                    j
+                    for j, c in enumerate(chain)
+                    if c.get("trial_id") == bad and c["skill"] == "hop-flip"
+                ),
+                None,
+            )
+            failure = None if at is None else f"fall:leg in recovery hop 1 after hop-flip #{at + 1}"
+            specs.append(TrialSpec(trial + i, "acrobatics", "chains", d.action, chain=d.chain))
+            outs.append(outcome(trial + i, failure))
+            seen.append((pruning, at is not None))
+        phase.tell(specs, outs)
+        trial, batch = trial + len(specs), batch + 1
+    assert phase.dropped["hop-flip"] == [bad] and not phase.dropped["flip"]
+    assert sum(bad_in for pruning, bad_in in seen if pruning) >= DROP_AFTER
+    assert not any(bad_in for pruning, bad_in in seen if not pruning)  # drawn no more
+    model = phase.model
+    assert model.reliability == 1.0 and model.validation["trials"] == 200
+    assert model.validation["pruning"]["dropped"]["hop-flip"] == [bad]
+    assert bad not in model.qualified["hop-flip"]
+    assert sorted(model.qualified["hop-flip"] + [bad]) == sorted(hop_flips)
 
 
 def test_an_acrobatics_query_draws_the_points_its_chains_phase_qualified(

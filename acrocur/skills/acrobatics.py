@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from typing import Any
 
 import numpy as np
@@ -187,6 +188,18 @@ class Acrobatics(Skill):
         by ``QUALIFY_HOPS`` recovery hops heading for :meth:`chain_speed`."""
         last = {**link, "recovery_hops": QUALIFY_HOPS, "toward": self.chain_speed()}
         return [last] if link["skill"] == "flip" else [link, last]
+
+    @staticmethod
+    def charged_link(failure: str | None) -> int | None:
+        """The index of the link a failed chain is charged to, from where it fell (its
+        ``failure``, "fall:leg in speed-change hop 2 before hop-flip #3"): the skill whose own
+        stage or recovery hops fell, and for the ramp and hops before a later skill, the skill
+        before, whose landing they could not carry. None where no link is named."""
+        named = re.search(r"#(\d+)$", failure or "")
+        if named is None:
+            return None
+        i = int(named.group(1)) - 1
+        return i - 1 if " before " in failure and i > 0 else i
 
     @staticmethod
     def chain_text(chain: list[dict]) -> str:
