@@ -375,6 +375,20 @@ def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
     assert _rows(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences") == before
 
 
+def _acrobatics_of(c1, run):
+    """The acrobatics skill bound to ``run``'s hop, flip and hop-flip models, and those."""
+    from acrocur.experience_log import model_text
+
+    models = {n: skill_model.load(run, n) for n in ("hop", "flip", "hop-flip")}
+    if not models["hop-flip"].range:
+        # a run this small may verify no box: draw the chains in the box it validated in
+        asked = models["hop-flip"].validation["asked_in"]
+        models["hop-flip"].verified = {k: tuple(v) for k, v in asked.items()}
+    acro = make_skill("acrobatics", c1)
+    acro.bind(tuple((n, model_text(m.to_dict())) for n, m in models.items()))
+    return acro, models
+
+
 def test_chains_qualify_their_points_first_then_draw_only_those_inside_the_verified_ranges(
     c1, hop_flip_skill_run
 ):
@@ -384,14 +398,7 @@ def test_chains_qualify_their_points_first_then_draw_only_those_inside_the_verif
     from acrocur.phases.chains import Chains
     from acrocur.skills.acrobatics import HOLD_HOPS, QUALIFY_HOPS
 
-    run = hop_flip_skill_run
-    models = {n: skill_model.load(run, n) for n in ("hop", "flip", "hop-flip")}
-    if not models["hop-flip"].range:
-        # a run this small may verify no box: draw the chains in the box it validated in
-        asked = models["hop-flip"].validation["asked_in"]
-        models["hop-flip"].verified = {k: tuple(v) for k, v in asked.items()}
-    acro = make_skill("acrobatics", c1)
-    acro.bind(tuple((n, model_text(m.to_dict())) for n, m in models.items()))
+    acro, models = _acrobatics_of(c1, hop_flip_skill_run)
     # the candidates: the flip's anchors in its range, the hop-flip points answering its box
     points = {p.trial_id: p for p in models["hop-flip"].points}
     for link in acro.candidates("hop-flip"):
@@ -496,16 +503,10 @@ def test_chains_drop_the_qualified_points_that_make_them_fail_then_measure_the_r
     than DROP_RATE of its chains is drawn no more, and the second half, drawn from the rest,
     is the reliability. Outcomes are made up here (no simulation): one point fails every chain
     it is in."""
-    from acrocur.experience_log import model_text
     from acrocur.phases.chains import DROP_AFTER, Chains
     from acrocur.trial import TrialOutcome
 
-    models = {n: skill_model.load(hop_flip_skill_run, n) for n in ("hop", "flip", "hop-flip")}
-    if not models["hop-flip"].range:
-        asked = models["hop-flip"].validation["asked_in"]
-        models["hop-flip"].verified = {k: tuple(v) for k, v in asked.items()}
-    acro = make_skill("acrobatics", c1)
-    acro.bind(tuple((n, model_text(m.to_dict())) for n, m in models.items()))
+    acro, _ = _acrobatics_of(c1, hop_flip_skill_run)
     n_candidates = len(Chains(acro, seed=(1, 4, 0), budget=10_000).candidates)
     phase = Chains(acro, seed=(1, 4, 0), budget=n_candidates + 400)  # 200 chains a half
     outcome = lambda t, failure: TrialOutcome(t, failure is None, failure, {}, (), 0.0, 0)  # noqa: E731
