@@ -21,7 +21,8 @@ So each skill from a hop holds its gait ``HOLD_HOPS`` hops more before it (the s
 settle: the start comes back to the one its point was judged from), and a chain draws only
 *qualified* points (:meth:`candidates`, run once each by the chains phase with
 :meth:`qualifying_chain`): those that, from that start, succeed twice in a row, the second
-after their own recovery and a ramp back, and then hop on for ``QUALIFY_HOPS`` recovery hops.
+after their own recovery and a ramp back, and then hop on for ``QUALIFY_HOPS`` recovery hops;
+the chains phase then drops those at which its first chains fail most (``phases/chains.py``).
 """
 
 from __future__ import annotations
