@@ -158,8 +158,8 @@ class Chains(Phase):
         for _, s, failure in self.outcomes:
             if not s:
                 # "fall:leg in recovery hop 2 after hop-flip #3" -> "hop-flip" failures
-                stage = (failure or "").rsplit(" ", 2)
-                key = stage[-2] if len(stage) >= 2 and stage[-1].startswith("#") else "other"
+                named = self.skill.named_link(failure)
+                key = named[0] if named else "other"
                 where[key] = where.get(key, 0) + 1
         drawn = {k: sorted(v) for k, v in self.drawn().items()}
         self.model = ChainReliability(

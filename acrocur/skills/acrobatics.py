@@ -191,15 +191,22 @@ class Acrobatics(Skill):
         return [last] if link["skill"] == "flip" else [link, last]
 
     @staticmethod
+    def named_link(failure: str | None) -> tuple[str, int] | None:
+        """The skill and index of the link a failed chain's stage names ("fall:leg in recovery
+        hop 2 after hop-flip #3": ("hop-flip", 2)); None where it names none."""
+        named = re.search(r"(\S+) #(\d+)$", failure or "")
+        return None if named is None else (named.group(1), int(named.group(2)) - 1)
+
+    @staticmethod
     def charged_link(failure: str | None) -> int | None:
         """The index of the link a failed chain is charged to, from where it fell (its
         ``failure``, "fall:leg in speed-change hop 2 before hop-flip #3"): the skill whose own
         stage or recovery hops fell, and for the ramp and hops before a later skill, the skill
         before, whose landing they could not carry. None where no link is named."""
-        named = re.search(r"#(\d+)$", failure or "")
+        named = Acrobatics.named_link(failure)
         if named is None:
             return None
-        i = int(named.group(1)) - 1
+        i = named[1]
         return i - 1 if " before " in failure and i > 0 else i
 
     @staticmethod
