@@ -261,7 +261,8 @@ class Curriculum:
         """Fit the recovery for ``skill``'s trials from ``landings`` (default: the landing
         states of the log's successes), to stand ``hops`` hops, once: a resumed run finds it in
         models/. ``own``: the one fitted mid-explore from the skill's own landings, which
-        supersedes the one fitted before it. On the gait library of the run's hop model (built
+        supersedes the one before it; that one, for a skill that fits its own, is the latest R
+        fitted before it, taken as it is, where there is one. On the gait library of the run's hop model (built
         once, models/gaits.json). Simulation outside the trials, on the runner's workers."""
         path = recovery_path(self.run_dir, skill.name, own=own)
         if path.is_file():
@@ -277,11 +278,19 @@ class Curriculum:
         ]
         if own:
             earlier.append(recovery_path(self.run_dir, skill.name))
-        starts = [
-            recovery.RecoveryModel.from_dict(json.loads(p.read_text())).transitions
+        fitted = [
+            recovery.RecoveryModel.from_dict(json.loads(p.read_text()))
             for p in earlier
             if p.is_file()
         ]
+        if not own and skill.refits_recovery_at is not None and fitted:
+            # A skill that fits its own R a quarter in takes the latest R fitted before it for
+            # the trials until then: fitted now, its R would learn other skills' landings, as
+            # that one did, and cost a minute (docs/decisions.md, "Hop-roll fits its own R").
+            model = dataclasses.replace(fitted[-1], first_trial=self.next_trial)
+            skill_model.save(self.run_dir, model, name=path.stem)
+            return
+        starts = [m.transitions for m in fitted]
         model = recovery.fit(
             self.runner,
             library,

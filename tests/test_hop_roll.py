@@ -1,6 +1,7 @@
-"""The hop-roll on real models: its first trials recover with the R fitted before it, from the
-flips' landings; a quarter into its explore it fits its own from its rolls' landings, which the
-rest of its trials recover with and its model is built from; a resume replays both."""
+"""The hop-roll on real models: its first trials recover with the latest R fitted before it (the
+flip's own, from the flips' landings); a quarter into its explore it fits its own from its rolls'
+landings, which the rest of its trials recover with and its model is built from; a resume
+replays both."""
 
 from __future__ import annotations
 
@@ -49,7 +50,13 @@ def test_a_quarter_into_its_explore_the_hop_roll_fits_its_own_recovery(hop_roll_
     # fitted on the rolls' full-turn landings before it, failed recoveries too, over 5 hops
     turned = full_turns_before(rolls, first)
     assert len(own.trial_ids) >= recovery.MIN_FIT_LANDINGS and set(own.trial_ids) <= turned
-    assert own.hops == recovery.RECOVERY_HOPS and before.hops == recovery.FIT_HOPS
+    assert own.hops == recovery.RECOVERY_HOPS
+    # the R before is the flip's own, taken as it is, not fitted again on the flips' landings
+    flip_own = curriculum.recovery_path(hop_roll_run, "flip", own=True)
+    flip = recovery.RecoveryModel.from_dict(json.loads(flip_own.read_text()))
+    assert before.trial_ids == flip.trial_ids and before.held_out == flip.held_out
+    assert [a.to_list() for a in before.transitions] == [a.to_list() for a in flip.transitions]
+    assert before.first_trial == min(s.trial_id for s, _ in rolls) > flip.first_trial
     # the model answers with successes that recovered with its own R only
     model = skill_model.load(hop_roll_run, "hop-roll")
     assert f"trial_id >= {first}" in model.query

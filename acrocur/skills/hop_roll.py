@@ -18,8 +18,8 @@ class HopRoll(FromHop):
     name = "hop-roll"
     needs = ("hop",)
     recovery_skills = ("hop-roll",)  # its trials recover with the R fitted for it
-    # A roll lands unlike the flips and hop-flips its first R is fitted on: a quarter into its
-    # explore it fits one on its own landings (docs/decisions.md, "Hop-roll fits its own R").
+    # A roll lands unlike the flips and hop-flips whose R its first trials take: a quarter into
+    # its explore it fits one on its own landings (docs/decisions.md, "Hop-roll fits its own R").
     refits_recovery_at = 0.25
     body_contact = True
     length_from_start = True
