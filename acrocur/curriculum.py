@@ -262,8 +262,9 @@ class Curriculum:
         states of the log's successes), to stand ``hops`` hops, once: a resumed run finds it in
         models/. ``own``: the one fitted mid-explore from the skill's own landings, which
         supersedes the one before it; that one, for a skill that fits its own, is the latest R
-        fitted before it, taken as it is, where there is one. On the gait library of the run's hop model (built
-        once, models/gaits.json). Simulation outside the trials, on the runner's workers."""
+        fitted before it, taken as it is, where there is one. On the gait library of the run's
+        hop model (built once, models/gaits.json). Simulation outside the trials, on the
+        runner's workers."""
         path = recovery_path(self.run_dir, skill.name, own=own)
         if path.is_file():
             return
