@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 # The whole curriculum on C1 (hop, flip, hop-flip, hop-roll, acrobatics; 20,000 trials), about
-# 10-13 minutes on 2 cores; it prints the report at the end.
+# 10 minutes on 2 cores (more on a slower machine); it prints the report at the end.
 learn: install
 	$(BIN)/acrocur learn $(RUN) --morphology C1 --seed 1
 
