@@ -17,6 +17,7 @@ import numpy as np
 from acrocur import learning, render, report, skill_model
 from acrocur import replay as replay_mod
 from acrocur.experience_log import connect, read_trial
+from acrocur.skills import make_skill
 from acrocur.skills.base import UNITS, describe
 
 REPO = Path(__file__).resolve().parent.parent
@@ -72,6 +73,7 @@ def main() -> None:
         model = skill_model.load(args.run, skill)
         if not model.range:
             lines += [f"No verified range yet ({entry.get('total', 0)} trials: {phases}).", ""]
+            lines += _nearest_the_paper(args.run, morph, pictures, skill)
             continue
         ranges = ", ".join(
             f"{k} {lo:.2f}–{hi:.2f} {UNITS.get(k, '')}".rstrip()
@@ -106,11 +108,49 @@ def main() -> None:
 
 def _fastest(run: Path, morph, pictures: Path, skill: str) -> list[str]:
     """The logged success from the fastest hop, replayed: what explore reached beyond the box."""
+    return _replayed(
+        run,
+        morph,
+        pictures,
+        skill,
+        "init_speed DESC",
+        "fastest",
+        "The success from the fastest hop in the log (explore's ladder; outside the verified box):",
+    )
+
+
+def _nearest_the_paper(run: Path, morph, pictures: Path, skill: str) -> list[str]:
+    """For a hop-flip or hop-roll with no verified box: the logged success nearest the middle
+    of the paper's ranges (in units of their widths), replayed, so the gallery shows the skill
+    as it was learned all the same."""
+    paper = make_skill(skill, morph).paper_range
+    if set(paper) != {"speed", "length", "height"}:
+        return []
+    column = {"speed": "init_speed", "length": "length", "height": "height"}
+    distance = " + ".join(
+        f"power(({column[k]} - {(lo + hi) / 2!r}) / {hi - lo!r}, 2)"
+        for k, (lo, hi) in paper.items()
+    )
+    return _replayed(
+        run,
+        morph,
+        pictures,
+        skill,
+        distance,
+        "nearest-the-paper",
+        "The success in the log nearest the middle of the paper's ranges (no model answers it):",
+    )
+
+
+def _replayed(
+    run: Path, morph, pictures: Path, skill: str, order: str, label: str, caption: str
+) -> list[str]:
+    """The first of ``skill``'s logged successes by the SQL ``order``, replayed from its row."""
     con = connect(run)
     try:
         row = con.execute(
             "SELECT trial_id FROM experiences WHERE skill = ? AND success "
-            "ORDER BY init_speed DESC, trial_id LIMIT 1",
+            f"ORDER BY {order}, trial_id LIMIT 1",
             [skill],
         ).fetchone()
     finally:
@@ -124,11 +164,11 @@ def _fastest(run: Path, morph, pictures: Path, skill: str) -> list[str]:
         f"{skill}, trial {row[0]}, from a {spec.init['speed']:.2f} m/s hop: "
         f"length {a['length']:.2f} m, height {a['height']:.2f} m"
     )
-    name = f"{skill}-fastest-trial-{row[0]}.png"
+    name = f"{skill}-{label}-trial-{row[0]}.png"
     render.strobe(pictures / name, morph, motion, title=title)
     print(f"{name}: replayed")
     return [
-        "The success from the fastest hop in the log (explore's ladder; outside the verified box):",
+        caption,
         "",
         f"![{title}](gallery/{name})",
         "",

@@ -1,17 +1,20 @@
 """The hop-roll on real models: its first trials recover with the latest R fitted before it (the
 flip's own, from the flips' landings); a quarter into its explore it fits its own from its rolls'
 landings, which the rest of its trials recover with and its model is built from; a resume
-replays both."""
+replays both; the gallery pictures a logged roll where no box verifies."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
+from pathlib import Path
 
 import pytest
 from conftest import full_turns_before, learn_small
 
 from acrocur import curriculum, recovery, skill_model
 from acrocur.experience_log import connect, model_text, read_batches
+from acrocur.skills import make_skill
 
 PLAN = dict(skills=["hop", "flip", "hop-roll"], trials=1440)
 
@@ -64,8 +67,6 @@ def test_a_quarter_into_its_explore_the_hop_roll_fits_its_own_recovery(hop_roll_
 
 
 def test_later_skills_recover_from_a_roll_with_its_own_recovery(c1, hop_roll_run):
-    from acrocur.skills import make_skill
-
     own = curriculum.recovery_path(hop_roll_run, "hop-roll", own=True)
     assert curriculum.fitted_recovery_path(hop_roll_run, "hop-roll") == own
     context = dict(curriculum.trial_context(hop_roll_run, make_skill("acrobatics", c1), ()))
@@ -105,3 +106,24 @@ def test_a_roll_after_a_repeated_ramp_hop_is_judged_by_its_own_stage():
     seq._emitted = [0, 1, 2, 2, 2, 3, 4]  # the ramp hop (stage 2) three times
     allowed = [seq.body_contact_allowed(k) for k in range(len(seq._emitted))]
     assert allowed == [True, False, False, False, False, False, True]
+
+
+def test_the_gallery_shows_a_hop_roll_with_no_verified_box(c1, hop_roll_run, tmp_path):
+    """scripts/make_gallery.py replays the logged success nearest the middle of the paper's
+    ranges where the model verified no box, so every skill has its picture."""
+    path = Path(__file__).resolve().parent.parent / "scripts" / "make_gallery.py"
+    spec = importlib.util.spec_from_file_location("make_gallery", path)
+    gallery = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gallery)
+    lines = gallery._nearest_the_paper(hop_roll_run, c1, tmp_path, "hop-roll")
+    (picture,) = tmp_path.glob("hop-roll-nearest-the-paper-trial-*.png")
+    assert picture.stat().st_size > 0 and any(picture.name in line for line in lines)
+    shown = int(picture.stem.rsplit("-", 1)[1])
+    paper = make_skill("hop-roll", c1).paper_range
+
+    def distance(s, o):
+        values = {"speed": s.init["speed"], **o.achieved}
+        return sum(((values[k] - (lo + hi) / 2) / (hi - lo)) ** 2 for k, (lo, hi) in paper.items())
+
+    rolls = {s.trial_id: distance(s, o) for s, o in _rolls(hop_roll_run) if o.success}
+    assert rolls[shown] == min(rolls.values())
