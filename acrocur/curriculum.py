@@ -268,10 +268,8 @@ class Curriculum:
         path = recovery_path(self.run_dir, skill.name, own=own)
         if path.is_file():
             return
-        hop = skill_model.load(self.run_dir, "hop")
-        library = self.gait_library(hop)
-        lo, hi = hop.verified
-        # The search may start from any R fitted before this one (recovery.fit scores them)
+        # The Rs fitted before this one: taken over, or where the search may start
+        # (recovery.fit scores them)
         earlier = [
             p
             for n in self.plan[:index]
@@ -291,15 +289,16 @@ class Curriculum:
             model = dataclasses.replace(fitted[-1], first_trial=self.next_trial)
             skill_model.save(self.run_dir, model, name=path.stem)
             return
-        starts = [m.transitions for m in fitted]
+        hop = skill_model.load(self.run_dir, "hop")
+        lo, hi = hop.verified
         model = recovery.fit(
             self.runner,
-            library,
+            self.gait_library(hop),
             make_skill("hop", self.morph).space,
             (lo + hi) / 2,
             recovery_landings(self.run_dir) if landings is None else landings,
             seed=(self.seed, index, RECOVERY_FIT_SEED),
-            starts=starts,
+            starts=[m.transitions for m in fitted],
             hops=hops,
             progress=lambda g, n, s: self.progress(
                 skill.name, f"recovery {g}/{n}", self.next_trial, self.successes
