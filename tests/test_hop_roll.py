@@ -1,7 +1,8 @@
 """The hop-roll on real models: its first trials recover with the latest R fitted before it (the
 flip's own, from the flips' landings); a quarter into its explore it fits its own from its rolls'
 landings, which the rest of its trials recover with and its model is built from; a resume
-replays both; the gallery pictures a logged roll where no box verifies."""
+replays both; the gallery pictures a logged roll where no box verifies; the reliability
+script asks in the paper's ranges."""
 
 from __future__ import annotations
 
@@ -12,9 +13,9 @@ from pathlib import Path
 import pytest
 from conftest import full_turns_before, learn_small
 
-from acrocur import curriculum, recovery, skill_model
+from acrocur import curriculum, learning, recovery, skill_model
 from acrocur.experience_log import connect, model_text, read_batches
-from acrocur.skills import make_skill
+from acrocur.skills import make_skill, skill_class
 
 PLAN = dict(skills=["hop", "flip", "hop-roll"], trials=1440)
 
@@ -108,14 +109,18 @@ def test_a_roll_after_a_repeated_ramp_hop_is_judged_by_its_own_stage():
     assert allowed == [True, False, False, False, False, False, True]
 
 
+def _script(name: str):
+    path = Path(__file__).resolve().parent.parent / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_the_gallery_shows_a_hop_roll_with_no_verified_box(c1, hop_roll_run, tmp_path):
     """scripts/make_gallery.py replays the logged success nearest the middle of the paper's
     ranges where the model verified no box, so every skill has its picture."""
-    path = Path(__file__).resolve().parent.parent / "scripts" / "make_gallery.py"
-    spec = importlib.util.spec_from_file_location("make_gallery", path)
-    gallery = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gallery)
-    lines = gallery._nearest_the_paper(hop_roll_run, c1, tmp_path, "hop-roll")
+    lines = _script("make_gallery")._nearest_the_paper(hop_roll_run, c1, tmp_path, "hop-roll")
     (picture,) = tmp_path.glob("hop-roll-nearest-the-paper-trial-*.png")
     assert picture.stat().st_size > 0 and any(picture.name in line for line in lines)
     shown = int(picture.stem.rsplit("-", 1)[1])
@@ -127,3 +132,25 @@ def test_the_gallery_shows_a_hop_roll_with_no_verified_box(c1, hop_roll_run, tmp
 
     rolls = {s.trial_id: distance(s, o) for s, o in _rolls(hop_roll_run) if o.success}
     assert rolls[shown] == min(rolls.values())
+
+
+@pytest.mark.parametrize("skill", ["hop", "hop-roll"])
+def test_reliability_over_the_paper_ranges_judges_every_parameter(hop_roll_run, skill, capsys):
+    """scripts/query_reliability.py --paper asks inside the paper's ranges, whatever box the
+    model verified, and a hop-roll's hop speed (the one it was run from) is judged too."""
+    assert _script("query_reliability").main([str(hop_roll_run), skill, "--n", "5", "--paper"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    paper = skill_class(skill).paper_range
+    assert doc["range"] == {k: list(v) for k, v in paper.items()}
+    for r in doc["results"]:
+        request = r["request"]
+        assert all(lo <= request[k] <= hi for k, (lo, hi) in paper.items())
+        out = learning.query(hop_roll_run, skill, request, simulate=True)["outcome"]
+        on_target = out["success"] and all(
+            abs(out[k] - request[k]) <= 0.1 * (hi - lo) + 1e-9 for k, (lo, hi) in paper.items()
+        )
+        assert r["on_target"] == on_target and r["success"] == out["success"]
+    assert doc["ok"] == sum(r["on_target"] for r in doc["results"])
+    if skill == "hop-roll":
+        bands = [tuple(map(int, v.split("/"))) for v in doc["by_speed"].values()]
+        assert sum(n for _, n in bands) == 5 and sum(a for a, _ in bands) == doc["ok"]
