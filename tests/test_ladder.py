@@ -1,5 +1,5 @@
-"""Explore's speed ladder and its parent draw: the search logic alone (the trials these steer
-run in test_from_hop.py and the curriculum runs)."""
+"""Explore's speed ladder, its parent draw and its frontier emitters' turns: the search logic
+alone (the trials these steer run in test_from_hop.py and the curriculum runs)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from acrocur.phases import ladder as ladder_mod
-from acrocur.phases.explore import Elite, Explore
+from acrocur.phases.explore import Elite, Explore, FrontierEmitter
 from acrocur.phases.ladder import Ladder
 from acrocur.skills import make_skill
 
@@ -41,17 +41,40 @@ def test_the_ladder_ends_at_the_edge_reached_or_tried():
     assert down.aim(0.05, BOUNDS) is None  # the slowest hop is reached already
 
 
-def test_mutation_parents_are_drawn_by_hop_speed_first(c1):
-    """An archive of 40 slow cells and one fast one: the fast cell is drawn as often as all the
-    slow ones together."""
-    skill = make_skill("hop-flip", c1)
-    skill.init_space = lambda: {"speed": BOUNDS}  # the bound hop model's range, without one
-    phase = Explore(skill, seed=(0,), budget=10)
-    x = np.zeros(skill.space.dim + 1)
-    slow = [(0, i, 10 + j) for i in range(20) for j in range(2)]
-    fast = [(15, 12, 12)]
-    for k, cell in enumerate(slow + fast):
-        phase.archive[cell] = Elite(x, 0.0, k, tuple(float(c) for c in cell))
+def _explore(skill, descriptors) -> Explore:
+    """An explore phase whose archive holds an elite at each of ``descriptors`` (speed, length,
+    height), in the cells the phase puts them in."""
+    if skill.init_params:
+        skill.init_space = lambda: {"speed": BOUNDS}  # a bound hop model's range, without one
+    phase = Explore(skill, seed=(0,), budget=10_000)
+    x = np.full(skill.space.dim + len(skill.init_params), 0.5)
+    for k, d in enumerate(descriptors):
+        phase.archive[phase.cell(d)] = Elite(x, 0.0, k, d)
+    return phase
+
+
+def test_mutation_parents_are_drawn_by_hop_speed_first_the_fastest_most(c1):
+    """An archive of 40 slow cells, 2 at a middle speed and one fast: their speeds are drawn
+    in the ratio 1 : 2 : 3, whatever the number of cells at each."""
+    slow = [(0.05, 0.1 * i + 0.05, 1.0 + 0.05 * j + 0.025) for i in range(20) for j in range(2)]
+    middle = [(0.75, 2.05, 1.425), (0.75, 2.15, 1.425)]
+    phase = _explore(make_skill("hop-flip", c1), [*slow, *middle, (1.55, 2.05, 1.425)])
     rng = np.random.default_rng(1)
-    drawn = Counter(phase._draw(sorted(phase.archive), rng)[0] for _ in range(2000))
-    assert abs(drawn[15] - drawn[0]) < 200  # about 1000 each
+    drawn = Counter(phase._draw(sorted(phase.archive), rng)[0] for _ in range(3000))
+    assert sorted(drawn) == [0, 7, 15]
+    assert abs(drawn[0] - 500) < 80 and abs(drawn[7] - 1000) < 100 and abs(drawn[15] - 1500) < 100
+
+
+def test_beside_a_ladder_the_frontier_emitters_take_one_batch_each_in_turn(c1):
+    """A hop-flip's four open frontier emitters (length and height, both ways) take turns, one
+    a batch; a flip, with no ladder, runs both of its own in every batch."""
+    hop_flip = _explore(make_skill("hop-flip", c1), [(0.3, 2.0, 1.4), (0.5, 1.8, 1.5)])
+    turns = []
+    for batch in range(4):
+        hop_flip.ask(batch)
+        (emitter,) = [e for e, _ in hop_flip._plan if isinstance(e, FrontierEmitter)]
+        turns.append((emitter.d, emitter.direction))
+    assert sorted(turns) == [(1, -1), (1, 1), (2, -1), (2, 1)]
+    flip = _explore(make_skill("flip", c1), [(2.0,), (2.5,)])
+    flip.ask(0)
+    assert len([e for e, _ in flip._plan if isinstance(e, FrontierEmitter)]) == 2

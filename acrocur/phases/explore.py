@@ -8,7 +8,8 @@ success of the phase is offered to it. Each batch is made of
   yet: a CMA-ES started at the elite on that frontier, maximising progress along its direction
   over successes (failures ranked by how long they stood). An emitter that has not moved the
   frontier for ``PATIENCE`` generations restarts from the frontier's elite, so the search climbs
-  outward step by step, a curriculum of targets;
+  outward step by step, a curriculum of targets. Where the skill has ladders, one of them a
+  batch, in turn (below);
 - **ladders**, one per initial-condition parameter and direction (a hop-flip's hop speed): an
   achieve search at a target one rung beyond the reached range (``phases/ladder.py``), the
   paper's "progressively higher velocities";
@@ -18,10 +19,22 @@ success of the phase is offered to it. Each batch is made of
 - **mutations** of elites, half drawn from near the edges of the reached range and half from
   anywhere in it, Gaussian in the unit cube with a step drawn from ``SIGMAS``: they widen the
   range and fill it in with more, and steadier, successes. Where the skill has initial
-  conditions, a parent is drawn by its initial-condition cell first (each reached hop speed
-  alike), then among that cell's elites: the ladder leaves a few successes at each fast hop
-  speed and the slow ones hold most cells; drawn by cell alone, a C1 hop-flip explore ran
-  5,200 of its 6,800 trials from hops under 0.2 m/s and 14 from hops of 1.3 m/s.
+  conditions, a parent is drawn by its initial-condition cell first, then among that cell's
+  elites: the ladder leaves a few successes at each fast hop speed and the slow ones hold most
+  cells; drawn by cell alone, a C1 hop-flip explore ran 5,200 of its 6,800 trials from hops
+  under 0.2 m/s and 14 from hops of 1.3 m/s. The initial-condition cells are weighted by rank,
+  1 for the slowest reached, 2 for the next, and so on (:func:`by_rank`), and so are a fill
+  emitter's hop-speed bands: the rungs the ladder reached last get the most trials.
+
+**Why one frontier emitter a batch beside a ladder.** A hop-flip's four frontier emitters
+(length and height, both ways) took 48 of a batch's 80 trials, each started at the elite
+furthest along its direction over the whole archive, which is a slow hop's (there the lengths
+and heights spread widest), and left 8 trials for mutations and none for the fill emitters.
+Measured on C1, the hop-flip learned again on copies of both seeds' runs (docs/decisions.md,
+"Fast hop-flips"): with the ladder leaping sooner and the draws by rank, 4 emitters a batch
+verify no box on either seed; 1 a batch, 0.75–0.98 m/s, 1.53–2.21 m, 1.35–1.48 m (seed 1) and
+0.75–0.90 m/s, 2.02–2.83 m, 1.51–1.62 m (seed 2), where 4 a batch with the draws uniform had
+verified boxes at hops of 0.28–0.34 and 0.11–0.25 m/s.
 """
 
 from __future__ import annotations
@@ -47,6 +60,7 @@ EMITTER_SIGMA = 0.05  # unit-cube step of a (re)started emitter
 PATIENCE = 5  # generations without frontier progress before an emitter restarts
 QUALITY_WEIGHT = 2.0  # what a unit of quality is worth against a unit of progress
 EMITTERS_PER_DIRECTION = 1  # CMA-ES emitters per dimension and direction
+EMITTERS_BESIDE_LADDERS = 1  # frontier emitters a batch where the skill has ladders (above)
 SIGMAS = (0.02, 0.05)  # mutation steps, unit-cube coordinates
 EDGE_SHARE = 0.5  # share of mutation parents drawn from near the edges of the reached range
 EDGE_CELLS = 3  # cells from each edge, along each dimension, that count as near it
@@ -59,6 +73,13 @@ class Elite:
     quality: float
     trial_id: int
     descriptor: tuple[float, ...]
+
+
+def by_rank(n: int, rng: np.random.Generator) -> int:
+    """One of ``n`` ranked items, the k-th (from 0) with weight k + 1: for initial-condition
+    cells in ascending order, the fastest hops the ladder reached are drawn most."""
+    weights = np.arange(1, n + 1, dtype=float)
+    return int(rng.choice(n, p=weights / weights.sum()))
 
 
 class FrontierEmitter:
@@ -175,10 +196,11 @@ class Explore(Phase):
             self._plan.append((ladder, len(asked)))
             xs.extend(asked)
         emitters = self._open_emitters()
-        if len(emitters) * EMITTER_POPSIZE > n:
-            # more than a batch holds (a grid of several dimensions): they take turns
+        most = EMITTERS_BESIDE_LADDERS if self.ladders else len(emitters)
+        if len(emitters) > most or len(emitters) * EMITTER_POPSIZE > n:
+            # more than a batch holds or the ladders leave room for: they take turns
             turn = batch % len(emitters)
-            emitters = emitters[turn:] + emitters[:turn]
+            emitters = (emitters[turn:] + emitters[:turn])[:most]
         for emitter in emitters:
             if len(xs) + EMITTER_POPSIZE > n:
                 break
@@ -209,8 +231,8 @@ class Explore(Phase):
         return drafts
 
     def _draw(self, pool: list[tuple[int, ...]], rng: np.random.Generator) -> tuple[int, ...]:
-        """A cell of ``pool``: uniform, or where the skill has initial conditions, uniform over
-        their cells first."""
+        """A cell of ``pool``: uniform, or where the skill has initial conditions, their cell
+        first, by rank (:func:`by_rank`), then uniform among its cells."""
         init = [d for d, name in enumerate(self.skill.explore_grid) if name in self.init_space]
         if not init:
             return pool[rng.integers(len(pool))]
@@ -218,7 +240,7 @@ class Explore(Phase):
         for c in pool:
             groups.setdefault(tuple(c[d] for d in init), []).append(c)
         keys = sorted(groups)
-        group = groups[keys[rng.integers(len(keys))]]
+        group = groups[keys[by_rank(len(keys), rng)]]
         return group[rng.integers(len(group))]
 
     def _aim(self, filler: FillEmitter, rng: np.random.Generator) -> bool:
@@ -245,11 +267,11 @@ class Explore(Phase):
         targets = fill.holes(self.filled, self.unfound | busy, inside)
         if not targets:
             return False
-        # each hop speed's holes alike, as for mutation parents: the slow hops, with most
-        # cells filled, have the holes with most filled neighbours
+        # the hop speed's band first, by rank as for mutation parents: the slow hops, with
+        # most cells filled, have the holes with most filled neighbours
         init = [d for d, (name, _) in enumerate(grid) if name in self.init_space]
         bands = sorted({tuple(t[d] for d in init) for t in targets})
-        band = bands[rng.integers(len(bands))]
+        band = bands[by_rank(len(bands), rng)]
         target = next(t for t in targets if tuple(t[d] for d in init) == band)
         c = fill.centre(target, self.fill_tol)
         nearest = min(

@@ -29,8 +29,14 @@ from acrocur.phases import cmaes
 # a rung, in the parameter's unit (m/s): within two of the nearest model's speed tolerance
 # (0.14 m/s for hop-flip), so every speed between rungs has a success near enough to run
 STEP = 0.2
-PATIENCE = 15  # generations of one search on a rung
-TRIES = 2  # searches on a rung, from the same start with other samples, before it is leapt over
+# A rung not climbed in one search of 8 generations is leapt over. With 2 searches of 15 (as
+# first built), C1's seed-1 hop-flip spent 1,049 explore trials on rungs of 0.75 and 0.95 m/s
+# and found nothing there, and 2 hop-flips from hops over 0.6 m/s in the whole explore; leaping
+# sooner, with the explore's draws by rank and one frontier emitter a batch, 449 from hops of
+# 0.8 m/s and up (seed 2: 137, from none; docs/decisions.md, "Fast hop-flips"). A rung leapt
+# over is filled in from both sides later, by mutations and fill emitters.
+PATIENCE = 8  # generations of one search on a rung
+TRIES = 1  # searches on a rung, from the same start with other samples, before it is leapt over
 POPSIZE = 12
 SIGMA = 0.3  # CMA-ES step in the action's unit cube
 
