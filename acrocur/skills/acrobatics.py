@@ -53,7 +53,10 @@ ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from the
 # Measured on C1 (seed 1), the chains phase with its points qualified under the same hold: 5
 # more hops, 27 % of 1,862 chains succeed; 10, 66 %. With a one-link qualification, of 40
 # chains of 5 hop-flips: 0 / 5 / 10 / 20 / 30 more hops, 0 / 4 / 13 / 11 / 11 succeed; without
-# qualified points, 10 more hops make 0 of 40.
+# qualified points, 10 more hops make 0 of 40. Measured again with the hop-flip boxes at
+# 0.75-0.98 / 0.75-0.90 m/s hops (seed 1 / seed 2, docs/decisions.md "Fast hop-flips"): 0 / 5 /
+# 10 / 20 / 30 more hops, 56 / 70 / 75 / 83 / 78 % of seed 1's chains and 0 / 0 / 100 / 63 % (to
+# 20) of seed 2's succeed; 20 simulates the phase 37 % longer, over the run's 10 minutes.
 HOLD_HOPS = 10
 QUALIFY_HOPS = 20  # recovery hops a qualifying trial asks of its point (a skill's trial: 5)
 QUALIFY_REQUESTS = 2000  # random requests in a box: the points answering them are candidates
