@@ -12,6 +12,17 @@ from acrocur import learning, morphology
 SMALL_RUN = dict(morphology="C1", trials=240, skills=["hop"], seed=3, timestep=None)
 
 
+def load_script(name: str):
+    """``scripts/NAME.py`` as a module (scripts/ is not a package)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def full_turns_before(trials, first: int) -> set[int]:
     """Ids of the (spec, outcome) ``trials`` before trial ``first`` that turned the figure
     once (within the full-turn slack): the landings a skill's own R is fitted on."""

@@ -9,7 +9,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import learn_small
+from conftest import learn_small, load_script
 
 from acrocur import learning, report, skill_model
 from acrocur.action import Action, Piece
@@ -806,18 +806,6 @@ def test_acrobatics_runs_on_the_chained_skills_that_have_a_verified_range(c1):
     assert make_skill("hop-flip", c1).lacking(lambda n: n != "flip") == ["flip"]
 
 
-def _chain_probe():
-    """scripts/chain_probe.py as a module (scripts/ is not a package)."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parent.parent / "scripts" / "chain_probe.py"
-    spec = importlib.util.spec_from_file_location("chain_probe", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_chain_probe_takes_the_points_that_answer_the_box_not_those_inside_it():
     """A box of 0.28-0.34 m/s hops answered by points learned at 0.2 m/s (within one scale of
     speed): those are the points its queries replay, though none lies inside it."""
@@ -832,7 +820,7 @@ def test_the_chain_probe_takes_the_points_that_answer_the_box_not_those_inside_i
         verified={"speed": (0.28, 0.34), "length": (1.9, 2.4), "height": (1.36, 1.53)},
         init_params=("speed",),
     )
-    probe = _chain_probe()
+    probe = load_script("chain_probe")
     assert not any(m.covers(dict(zip(m.params, p.values, strict=True))) for p in m.points)
     assert probe.answering_points(m, 10) == [10, 11, 12, 13, 14, 15]
     assert probe.answering_points(m, 3) == [10, 12, 15]  # thinned evenly by id
@@ -844,7 +832,7 @@ def test_the_chain_probe_replays_model_points_and_holds_the_gaits(c1, hop_flip_s
     from acrocur.gaits import GaitLibrary
     from acrocur.runner import SerialRunner
 
-    probe = _chain_probe()
+    probe = load_script("chain_probe")
     run = hop_flip_skill_run
     ids, _ = probe.model_points(run, "hop-flip", 3)
     assert ids, "the small run's hop-flip model has points"

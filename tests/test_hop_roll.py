@@ -6,12 +6,10 @@ script asks in the paper's ranges."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
-from conftest import full_turns_before, learn_small
+from conftest import full_turns_before, learn_small, load_script
 
 from acrocur import curriculum, learning, recovery, skill_model
 from acrocur.experience_log import connect, model_text, read_batches
@@ -109,18 +107,10 @@ def test_a_roll_after_a_repeated_ramp_hop_is_judged_by_its_own_stage():
     assert allowed == [True, False, False, False, False, False, True]
 
 
-def _script(name: str):
-    path = Path(__file__).resolve().parent.parent / "scripts" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_gallery_shows_a_hop_roll_with_no_verified_box(c1, hop_roll_run, tmp_path):
     """scripts/make_gallery.py replays the logged success nearest the middle of the paper's
     ranges where the model verified no box, so every skill has its picture."""
-    lines = _script("make_gallery")._nearest_the_paper(hop_roll_run, c1, tmp_path, "hop-roll")
+    lines = load_script("make_gallery")._nearest_the_paper(hop_roll_run, c1, tmp_path, "hop-roll")
     (picture,) = tmp_path.glob("hop-roll-nearest-the-paper-trial-*.png")
     assert picture.stat().st_size > 0 and any(picture.name in line for line in lines)
     shown = int(picture.stem.rsplit("-", 1)[1])
@@ -138,7 +128,8 @@ def test_the_gallery_shows_a_hop_roll_with_no_verified_box(c1, hop_roll_run, tmp
 def test_reliability_over_the_paper_ranges_judges_every_parameter(hop_roll_run, skill, capsys):
     """scripts/query_reliability.py --paper asks inside the paper's ranges, whatever box the
     model verified, and a hop-roll's hop speed (the one it was run from) is judged too."""
-    assert _script("query_reliability").main([str(hop_roll_run), skill, "--n", "5", "--paper"]) == 0
+    reliability = load_script("query_reliability")
+    assert reliability.main([str(hop_roll_run), skill, "--n", "5", "--paper"]) == 0
     doc = json.loads(capsys.readouterr().out)
     paper = skill_class(skill).paper_range
     assert doc["range"] == {k: list(v) for k, v in paper.items()}

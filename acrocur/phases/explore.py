@@ -8,8 +8,8 @@ success of the phase is offered to it. Each batch is made of
   yet: a CMA-ES started at the elite on that frontier, maximising progress along its direction
   over successes (failures ranked by how long they stood). An emitter that has not moved the
   frontier for ``PATIENCE`` generations restarts from the frontier's elite, so the search climbs
-  outward step by step, a curriculum of targets. Where the skill has ladders, one of them a
-  batch, in turn (below);
+  outward step by step, a curriculum of targets. Where the skill has ladders, one frontier
+  emitter a batch, in turn (below);
 - **ladders**, one per initial-condition parameter and direction (a hop-flip's hop speed): an
   achieve search at a target one rung beyond the reached range (``phases/ladder.py``), the
   paper's "progressively higher velocities";
