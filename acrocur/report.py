@@ -46,7 +46,7 @@ def build(run_dir: Path) -> dict[str, Any]:
                 "status": "not attempted" + (f": needs {', '.join(needs)}" if needs else ""),
             }
     for name, entry in skills.items():
-        entry["paper"] = _paper(name)
+        entry["paper"] = paper_range(name)
         if not entry["total"]:
             continue
         try:
@@ -124,7 +124,8 @@ def _verified(run_dir: Path, name: str) -> bool:
         return False
 
 
-def _paper(name: str) -> dict[str, list[float]]:
+def paper_range(name: str) -> dict[str, list[float]]:
+    """The paper's range of each of skill ``name``'s parameters, in their units; {} for none."""
     return {k: list(v) for k, v in SKILLS[name].paper_range.items()} if name in SKILLS else {}
 
 

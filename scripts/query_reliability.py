@@ -32,7 +32,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from acrocur import learning, skill_model
+from acrocur import learning, report, skill_model
 from acrocur.skills import skill_class
 
 
@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         return _chains(args)
     skill = skill_class(args.skill)
     model = skill_model.load(args.run, args.skill)
-    box = {k: list(v) for k, v in skill.paper_range.items()} if args.paper else model.range
+    box = report.paper_range(args.skill) if args.paper else model.range
     if not box:
         print(json.dumps({"skill": args.skill, "range": None, "reliability": None}))
         return 1
