@@ -275,14 +275,15 @@ def _emit_chain(answer: dict, as_json: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
 def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_json):
     """Ask RUN's SKILL model for the action achieving the given parameters (hop: --speed;
-    flip: --length; hop-flip, hop-roll: --speed --length --height; acrobatics: --seed draws a
-    random chain of 5 skills from the learned models).
+    flip: --length; hop-flip: --speed --length --height; hop-roll: --speed --length, its height
+    follows from its length (--height may be given, and is weighed, but is not verified);
+    acrobatics: --seed draws a random chain of 5 skills from the learned models).
 
     \b
     Example:
       acrocur query runs/c1 hop --speed 1.2 --simulate --json
       acrocur query runs/c1 hop --speed 1.2 --simulate --strobe hop.png --video hop.mp4
-      acrocur query runs/c1 hop-roll --speed 0.7 --length 1.2 --height 1.22 --simulate
+      acrocur query runs/c1 hop-roll --speed 1.2 --length 0.9 --simulate
       acrocur query runs/c1 acrobatics --seed 5 --simulate --json
     """
     request = {
@@ -322,7 +323,9 @@ def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_j
             )
         if simulate:
             o = answer["outcome"]
-            got = ", ".join(f"{k} {o[k]:.3f}" for k in request if k in o)
+            # what was asked, and what a free parameter (a hop-roll's height) came to
+            shown = [*request, *(k for k in answer.get("follows", ()) if k not in request)]
+            got = ", ".join(f"{k} {o[k]:.3f}" for k in shown if k in o)
             click.echo(
                 f"  outcome: {'success' if o['success'] else 'FAILED: ' + str(o['failure'])}"
                 f"{'; ' + got if got else ''}"

@@ -267,18 +267,22 @@ def query(
     skill_class(skill)  # an unknown skill is named as such, before any file is read
     doc, morph = open_run(run_dir)
     model = skill_model.load(run_dir, skill)
-    for param in model.params:
+    for param in model.answers:
         if param not in request:
             raise RunError(f"a {skill} query needs --{param}")
-        if not math.isfinite(request[param]):
-            raise RunError(f"--{param} must be a finite number, got {request[param]}")
-    request = {k: request[k] for k in model.params}
+    for param, value in request.items():
+        if param in model.params and not math.isfinite(value):
+            raise RunError(f"--{param} must be a finite number, got {value}")
+    # a free parameter (one that follows from the others) may be asked too: the nearest point
+    # then weighs it, but the verified range does not hold it
+    request = {k: request[k] for k in model.params if k in request}
     action = model.answer(request)
     answer: dict[str, Any] = {
         "skill": skill,
         "request": dict(request),
         "in_range": model.covers(request),
         "range": model.range,
+        **({"follows": list(model.free)} if getattr(model, "free", ()) else {}),
         "action": action.to_list(),
         # the initial conditions the action is run from: a learned approach (hop-flip, hop-roll)
         "approach": model.approach(request),

@@ -59,6 +59,11 @@ def build(run_dir: Path) -> dict[str, Any]:
         entry["validation_trials"] = model.validation.get("trials", 0)
         entry["anchors"] = len(getattr(model, "anchors", None) or getattr(model, "points", []))
         entry["status"] = "learned" if model.verified else "no reliable range"
+        # task parameters a request does not set (a hop-roll's height), and what they came to
+        # over the verified range
+        follows = model.validation.get("follows") or {}
+        if getattr(model, "free", ()):
+            entry["follows"] = {k: follows.get(k) for k in model.free}
     if wall is None:  # a run from before sessions were kept: if it ran in one go
         wall = (last - first).total_seconds() if first is not None else 0.0
     return {
@@ -150,7 +155,7 @@ def format_table(doc: dict[str, Any]) -> str:
                 str(s["total"]),
                 str(s["successes"]),
                 phases,
-                range_text(s.get("range")),
+                range_text(s.get("range")) + follows_text(s.get("follows")),
                 range_text(s.get("paper")),
                 rel,
             )
@@ -169,6 +174,15 @@ def format_table(doc: dict[str, Any]) -> str:
         lines.append("versions: " + ", ".join(f"{k} {v[k]}" for k in run_folder.SHAPING if k in v))
     lines += [f"  later with other versions, {c}" for c in doc.get("versions_changed", [])]
     return "\n".join(lines)
+
+
+def follows_text(follows: dict[str, list[float] | None] | None) -> str:
+    """``"; height follows (1.20–1.62)"``: the free parameters, with what they came to."""
+    if not follows:
+        return ""
+    return "; " + ", ".join(
+        f"{k} follows" + (f" ({v[0]:.2f}–{v[1]:.2f})" if v else "") for k, v in follows.items()
+    )
 
 
 def range_text(r: dict[str, list[float]] | None) -> str:

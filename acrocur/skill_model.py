@@ -66,6 +66,8 @@ class ChainModel:
     def params(self) -> tuple[str, ...]:
         return (self.param,)
 
+    answers = params  # a request gives its one parameter
+
     @property
     def range(self) -> dict[str, list[float]] | None:
         return {self.param: list(self.verified)} if self.verified else None
@@ -196,10 +198,14 @@ class NearestModel:
     query: str = ""
     tolerance: dict[str, float] = field(default_factory=dict)
     init_params: tuple[str, ...] = ()  # those of ``params`` that are initial conditions
+    # task parameters the model does not answer for: they follow from the others (a C1
+    # hop-roll's height from its length), so its verified box leaves them out
+    free: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.params = tuple(self.params)
         self.init_params = tuple(self.init_params)
+        self.free = tuple(self.free)
         self.points = sorted(self.points, key=lambda p: p.trial_id)
         self._x = np.array([p.values for p in self.points], dtype=float).reshape(
             len(self.points), len(self.params)
@@ -210,13 +216,20 @@ class NearestModel:
     def range(self) -> dict[str, list[float]] | None:
         return {k: list(v) for k, v in self.verified.items()} if self.verified else None
 
+    @property
+    def answers(self) -> tuple[str, ...]:
+        """The parameters a request must give: all but the free ones."""
+        return tuple(k for k in self.params if k not in self.free)
+
     def nearest(self, request: dict[str, float]) -> Point:
         """The point nearest in the task parameters among those whose initial conditions lie
         within one scale of the request's (the approach is the point's own, so only the task
-        parameters' error is the outcome's); all points where none does."""
-        q = np.array([request[k] for k in self.params], dtype=float)
-        d = (self._x - q) / self._scale
-        is_init = np.array([k in self.init_params for k in self.params])
+        parameters' error is the outcome's); all points where none does. Parameters the
+        request leaves out (a free one) count for nothing."""
+        asked = [i for i, k in enumerate(self.params) if k in request]
+        q = np.array([request[self.params[i]] for i in asked], dtype=float)
+        d = (self._x[:, asked] - q) / self._scale[asked]
+        is_init = np.array([self.params[i] in self.init_params for i in asked])
         d2 = (d[:, ~is_init] ** 2).sum(axis=1)
         near = (np.abs(d[:, is_init]) <= 1.0).all(axis=1)
         if not near.any():
@@ -241,7 +254,7 @@ class NearestModel:
         (drawn with a generator of seed 0): a box may be answered by points outside it."""
         rng = np.random.default_rng(0)
         return {
-            self.nearest({k: rng.uniform(*self.verified[k]) for k in self.params}).trial_id
+            self.nearest({k: rng.uniform(*self.verified[k]) for k in self.answers}).trial_id
             for _ in range(requests)
         }
 
@@ -256,6 +269,7 @@ class NearestModel:
             "skill": self.skill,
             "params": list(self.params),
             "init_params": list(self.init_params),
+            "free": list(self.free),
             "scales": self.scales,
             "range": self.range or {},
             "reliability": self.reliability,
@@ -286,6 +300,7 @@ class NearestModel:
             query=d.get("query", ""),
             tolerance=d.get("tolerance", {}),
             init_params=tuple(d.get("init_params", ())),
+            free=tuple(d.get("free", ())),
         )
 
 

@@ -145,3 +145,70 @@ def test_reliability_over_the_paper_ranges_judges_every_parameter(hop_roll_run, 
     if skill == "hop-roll":
         bands = [tuple(map(int, v.split("/"))) for v in doc["by_speed"].values()]
         assert sum(n for _, n in bands) == 5 and sum(a for a, _ in bands) == doc["ok"]
+
+
+def test_a_hop_rolls_box_leaves_out_its_height_which_follows_its_length(c1):
+    """Rolls on a curve in length × height (a C1 roll's height comes with its length): no box
+    of real width in both is covered, so the hop-roll's box spans speed and length alone, the
+    whole of their span; judged in all three, the box asked in is a sliver."""
+    import numpy as np
+
+    from acrocur.action import Action, Piece
+    from acrocur.phases.generalize_nearest import Candidate, GeneralizeNearest
+    from acrocur.skills.hop_roll import HopRoll
+
+    action = Action((Piece(0.1, 0.2, 50.0), Piece(0.0, 0.5, 40.0)))
+    rng = np.random.default_rng(5)
+    speed, length = rng.uniform(0.6, 1.6, 3000), rng.uniform(0.0, 1.5, 3000)
+    height = 1.6 - 0.3 * length + rng.normal(0.0, 0.005, 3000)
+    candidates = [
+        Candidate(i, action, tuple(map(float, v)), 0.0)
+        for i, v in enumerate(zip(speed, length, height, strict=True))
+    ]
+    roll = GeneralizeNearest(make_skill("hop-roll", c1), seed=(0,), budget=1, candidates=candidates)
+    assert roll.model.free == ("height",) and set(roll.box) == {"speed", "length"}
+    assert roll.box["length"][1] - roll.box["length"][0] > 1.4
+    assert roll.box["speed"][1] - roll.box["speed"][0] > 0.9
+
+    class BothAsked(HopRoll):
+        follows = ()
+
+    both = GeneralizeNearest(BothAsked(c1), seed=(0,), budget=1, candidates=candidates)
+    assert set(both.box) == {"speed", "length", "height"}
+    assert both.box["length"][1] - both.box["length"][0] < 0.5
+
+
+def test_a_hop_roll_is_asked_for_its_speed_and_length_and_says_its_height(hop_roll_run):
+    """The model's validation asked no height, a query needs none (one given is weighed, not
+    verified), and the answer, the report and the outcome say what the height came to."""
+    model = skill_model.load(hop_roll_run, "hop-roll")
+    assert model.free == ("height",) and model.answers == ("speed", "length")
+    con = connect(hop_roll_run)
+    asked = con.sql(
+        "SELECT count(req_length), count(req_height) FROM experiences"
+        " WHERE skill = 'hop-roll' AND phase = 'generalize'"
+    ).fetchall()[0]
+    assert asked[0] > 0 and asked[1] == 0
+    if model.verified is not None:
+        assert set(model.verified) == {"speed", "length"}
+        lo, hi = model.validation["follows"]["height"]
+        assert lo <= hi
+    point = model.points[len(model.points) // 2]
+    speed, length, height = point.values
+    answer = learning.query(hop_roll_run, "hop-roll", {"speed": speed, "length": length})
+    assert answer["follows"] == ["height"] and answer["action"] == point.action.to_list()
+    assert answer["approach"] == {"speed": speed}
+    weighed = learning.query(
+        hop_roll_run,
+        "hop-roll",
+        {"speed": speed, "length": length, "height": height},
+        simulate=True,
+    )
+    assert weighed["action"] == point.action.to_list()
+    assert weighed["outcome"]["height"] == pytest.approx(height, abs=1e-9)
+    with pytest.raises(learning.RunError, match="needs --length"):
+        learning.query(hop_roll_run, "hop-roll", {"speed": speed, "height": height})
+    from acrocur import report
+
+    entry = report.build(hop_roll_run)["skills"]["hop-roll"]
+    assert set(entry["follows"]) == {"height"}

@@ -103,7 +103,10 @@ class GeneralizeNearest(Phase):
     ):
         super().__init__(seed=seed, budget=budget)
         self.skill = skill
-        self.params = (*skill.init_params, *skill.task_params)
+        self.params = (*skill.init_params, *skill.task_params)  # of the model's points
+        # those the box spans and a request gives: all but the task parameters that follow
+        # from the others (Skill.follows)
+        self.box_params = tuple(k for k in self.params if k not in skill.follows)
         self.tol = {k: skill.tolerance[k] for k in self.params}
         self._cells: set[tuple[int, ...]] = set()
         self.model = self._thin(candidates, query) if candidates else None
@@ -138,6 +141,7 @@ class GeneralizeNearest(Phase):
             query=query,
             tolerance=dict(self.tol),
             init_params=self.skill.init_params,
+            free=self.skill.follows,
         )
 
     def _cell(self, values) -> tuple[int, ...]:
@@ -153,17 +157,20 @@ class GeneralizeNearest(Phase):
         box meets, of random requests (no trials) over the points' span, or ``within`` that box:
         a request is covered where its nearest point lies within the skill's tolerance in the
         initial conditions (a query runs from the point's own) and within ``BOX_TOLERANCE`` of
-        the box's width in each task parameter, as the validation will judge it."""
-        x = self.model._x
-        span = {k: (float(x[:, i].min()), float(x[:, i].max())) for i, k in enumerate(self.params)}
+        the box's width in each task parameter, as the validation will judge it. The box spans
+        the box's parameters (a free one is not asked)."""
+        params = self.box_params
+        columns = [self.params.index(k) for k in params]
+        x = self.model._x[:, columns]
+        span = {k: (float(x[:, i].min()), float(x[:, i].max())) for i, k in enumerate(params)}
         if within is not None:
             span = dict(within)
         rng = np.random.default_rng([*self.seed, 0])
         lo, hi = self._bounds(span)
-        requests = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(self.params)))
-        scale = np.array([self.tol[k] for k in self.params])
+        requests = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(params)))
+        scale = np.array([self.tol[k] for k in params])
         errors = self._nearest_errors(requests)
-        init = np.array([k in self.skill.init_params for k in self.params])
+        init = np.array([k in self.skill.init_params for k in params])
         near_init = (errors[:, init] <= scale[init]).all(axis=1)
         covered = (errors <= scale).all(axis=1)  # within the skill's tolerance everywhere
         if not covered.any():
@@ -176,7 +183,7 @@ class GeneralizeNearest(Phase):
             box = _widest_box(
                 requests,
                 near_init,
-                self.params,
+                params,
                 self.skill.paper_range,
                 share,
                 cuts_from,
@@ -187,20 +194,23 @@ class GeneralizeNearest(Phase):
         return span
 
     def _bounds(self, box: dict[str, tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
-        """A box's low and high edges, in the order of the parameters."""
-        return tuple(np.array([box[k][i] for k in self.params]) for i in (0, 1))
+        """A box's low and high edges, in the order of the box's parameters."""
+        return tuple(np.array([box[k][i] for k in self.box_params]) for i in (0, 1))
 
     def _nearest_errors(self, requests: np.ndarray) -> np.ndarray:
-        """Per request (rows of all the parameters) and parameter: how far its nearest point
+        """Per request (rows of the box's parameters) and parameter: how far its nearest point
         is, which is how far the outcome of the model's answer lands (a trial replays it)."""
+        params = self.box_params
+        columns = [self.params.index(k) for k in params]
         return np.array(
             [
                 np.abs(
-                    np.array(self.model.nearest(dict(zip(self.params, q, strict=True))).values) - q
+                    np.array(self.model.nearest(dict(zip(params, q, strict=True))).values)[columns]
+                    - q
                 )
                 for q in requests
             ]
-        ).reshape(len(requests), len(self.params))
+        ).reshape(len(requests), len(params))
 
     @property
     def densifying(self) -> bool:
@@ -219,8 +229,8 @@ class GeneralizeNearest(Phase):
         lo, hi = self._bounds(self.box)
         n = min(ROUND, self.remaining)
         drafts = []
-        for u in rng.uniform(lo, hi, size=(n, len(self.params))):
-            values = {k: float(v) for k, v in zip(self.params, u, strict=True)}
+        for u in rng.uniform(lo, hi, size=(n, len(self.box_params))):
+            values = {k: float(v) for k, v in zip(self.box_params, u, strict=True)}
             # asked: all the parameters; run: from the nearest point's initial conditions
             init = self.model.approach(values)
             drafts.append(Draft(self.model.answer(values), init=init, request=values))
@@ -233,15 +243,16 @@ class GeneralizeNearest(Phase):
         0.003 m from it in median), where the validation's requests would find none."""
         space = self.skill.space
         lo, hi = self._bounds(self.box)
-        task = [self.params.index(k) for k in self.skill.task_params]
+        task = [i for i, k in enumerate(self.box_params) if k in self.skill.task_params]
+        columns = [self.params.index(self.box_params[i]) for i in task]
         allowed = BOX_TOLERANCE * (hi - lo)[task]
         drafts = []
-        for q in rng.uniform(lo, hi, size=(n * DENSIFY_DRAWS, len(self.params))):
+        for q in rng.uniform(lo, hi, size=(n * DENSIFY_DRAWS, len(self.box_params))):
             if len(drafts) == n:
                 break
-            request = {k: float(v) for k, v in zip(self.params, q, strict=True)}
+            request = {k: float(v) for k, v in zip(self.box_params, q, strict=True)}
             point = self.model.nearest(request)
-            if (np.abs(np.array(point.values)[task] - q[task]) <= allowed).all():
+            if (np.abs(np.array(point.values)[columns] - q[task]) <= allowed).all():
                 continue  # covered already
             x = space.to_unit(point.action)
             x = np.clip(x + rng.normal(0.0, DENSIFY_SIGMA, size=x.shape), 0.0, 1.0)
@@ -271,22 +282,22 @@ class GeneralizeNearest(Phase):
                 # box at 0.10-0.20 m/s hops, where nothing verified).
                 self.box = self._covered_box(within=self.box)
             return
+        task = [k for k in self.box_params if k in self.skill.task_params]
         for spec, out in zip(specs, outcomes, strict=True):
-            errors = tuple(
-                abs(out.achieved.get(k, np.inf) - spec.request[k]) for k in self.skill.task_params
-            )
+            errors = tuple(abs(out.achieved.get(k, np.inf) - spec.request[k]) for k in task)
             self.results.append(
-                (tuple(spec.request[k] for k in self.params), bool(out.success), errors)
+                (tuple(spec.request[k] for k in self.box_params), bool(out.success), errors)
             )
         if self.remaining <= 0:
             self._conclude()
 
     def _conclude(self) -> None:
         m = self.model
-        x = np.array([v for v, _, _ in self.results]).reshape(-1, len(self.params))
+        params = self.box_params
+        x = np.array([v for v, _, _ in self.results]).reshape(-1, len(params))
         success = np.array([s for _, s, _ in self.results], dtype=bool)
         errors = np.zeros_like(x)  # the init parameters' columns count as no error
-        task = [self.params.index(k) for k in self.skill.task_params]
+        task = [i for i, k in enumerate(params) if k in self.skill.task_params]
         errors[:, task] = np.array([e for _, _, e in self.results]).reshape(len(x), len(task))
         # The same judgement of many more requests, from the points alone: a box of a few dozen
         # trials at 90 % may cover less (C1, seed 1: a hop-roll box verified at 90 % on 50 had
@@ -294,33 +305,40 @@ class GeneralizeNearest(Phase):
         # check found 7 of 10 random queries in it on target).
         lo, hi = self._bounds(self.box)
         rng = np.random.default_rng([*self.seed, 1])
-        predicted = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(self.params)))
+        predicted = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(params)))
         predicted_errors = self._nearest_errors(predicted)
-        init = [self.params.index(k) for k in self.skill.init_params]
+        init = [params.index(k) for k in self.skill.init_params]
         predicted_errors[:, init] = 0.0  # judged as the trials are, by the task parameters
         box = _widest_box(
             x,
             success,
-            self.params,
+            params,
             self.skill.paper_range,
             RELIABILITY,
             errors=errors,
             min_inside=MIN_VERIFIED,
             also=(predicted, predicted_errors),
         )
+        follows = {}
         if box is None:
             m.verified, m.reliability = None, 0.0
             inside = ok = np.zeros(len(x), dtype=bool)
             predicted_ok = None
         else:
-            inside = _inside(x, box, self.params)
-            ok = _judged(success, errors, box, self.params)
+            inside = _inside(x, box, params)
+            ok = _judged(success, errors, box, params)
             m.verified = box
             m.reliability = float(ok[inside].mean())
-            on_target = _judged(
-                np.ones(len(predicted), dtype=bool), predicted_errors, box, self.params
-            )
-            predicted_ok = float(on_target[_inside(predicted, box, self.params)].mean())
+            on_target = _judged(np.ones(len(predicted), dtype=bool), predicted_errors, box, params)
+            in_box = _inside(predicted, box, params)
+            predicted_ok = float(on_target[in_box].mean())
+            # what a free parameter comes to over the box: its values at the points answering
+            for k in m.free:
+                got = [
+                    m.nearest(dict(zip(params, q, strict=True))).values[self.params.index(k)]
+                    for q in predicted[in_box]
+                ]
+                follows[k] = [float(min(got)), float(max(got))]
         m.validation = {
             "trials": len(self.results),
             "asked_in": {k: list(v) for k, v in self.box.items()},
@@ -329,10 +347,14 @@ class GeneralizeNearest(Phase):
             "within_tolerance": int(ok[inside].sum()),
             # what a verified request's length and height had to come within (m)
             "tolerance": {
-                k: BOX_TOLERANCE * (box[k][1] - box[k][0]) for k in self.skill.task_params
+                k: BOX_TOLERANCE * (box[k][1] - box[k][0])
+                for k in params
+                if k in self.skill.task_params
             }
             if box
             else {},
+            # task parameters the box leaves out, and what they come to in it
+            "follows": follows,
             "points": len(m.points),
             # share of COVER_SAMPLES random requests in the verified box whose nearest point
             # lies within a tenth of its width (the trials' bar, from the points alone)

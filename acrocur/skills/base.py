@@ -40,6 +40,9 @@ class Skill(ABC):
     name: ClassVar[str]
     task_params: ClassVar[tuple[str, ...]]  # T, e.g. ("speed",)
     init_params: ClassVar[tuple[str, ...]] = ()  # I
+    # task parameters a request does not set: they follow from the others, and the skill's
+    # verified range leaves them out (its model's validation says what they come to)
+    follows: ClassVar[tuple[str, ...]] = ()
     # Explore's behaviour space: parameter -> (lo, hi, cell width), in the parameter's unit.
     explore_grid: ClassVar[dict[str, tuple[float, float, float]]]
     # How close an achieved parameter must come to the request, in its unit (spec §9: 10 % of
