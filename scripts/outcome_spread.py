@@ -115,14 +115,15 @@ def main(argv: list[str] | None = None) -> int:
     for i, (spec, out) in enumerate(picked):
         mine = outcomes[i * args.changes : (i + 1) * args.changes]
         base = np.array([out.achieved[k] for k in TASK])
-        offsets = np.array([[o.achieved[k] for k in TASK] for o in mine if o.success]) - base
+        reached = np.array([[o.achieved[k] for k in TASK] for o in mine if o.success], dtype=float)
+        offsets = reached.reshape(-1, len(TASK)) - base  # (0, 2) where no change succeeded
         rows.append(
             {
                 "trial_id": spec.trial_id,
                 "speed": spec.init["speed"],
                 **{k: float(v) for k, v in zip(TASK, base, strict=True)},
                 "succeeded": int(sum(o.success for o in mine)),
-                **spread(offsets.reshape(-1, 2) / tol),
+                **spread(offsets / tol),
             }
         )
     ratios = [r["ratio"] for r in rows if r["ratio"] is not None]

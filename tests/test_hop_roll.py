@@ -212,3 +212,27 @@ def test_a_hop_roll_is_asked_for_its_speed_and_length_and_says_its_height(hop_ro
 
     entry = report.build(hop_roll_run)["skills"]["hop-roll"]
     assert set(entry["follows"]) == {"height"}
+
+
+def test_the_outcome_spread_runs_small_changes_of_logged_rolls_again(hop_roll_run, capsys):
+    """scripts/outcome_spread.py takes explore successes from the hop speeds asked, evenly by
+    trial id, and reads the spread of their changes' outcomes; a skill not done from a hop is
+    refused by name."""
+    spread = load_script("outcome_spread")
+    rolls = [(s, o) for s, o in _rolls(hop_roll_run) if s.phase == "explore" and o.success]
+    assert (
+        spread.main([str(hop_roll_run), "hop-roll", "--points", "2", "--changes", "3", "--json"])
+        == 0
+    )
+    doc = json.loads(capsys.readouterr().out)
+    logged = {s.trial_id: o for s, o in rolls}
+    assert len(doc["successes"]) == min(2, len(rolls))
+    for row in doc["successes"]:
+        out = logged[row["trial_id"]]
+        assert (row["length"], row["height"]) == (out.achieved["length"], out.achieved["height"])
+        assert 0 <= row["succeeded"] <= 3
+        if row["ratio"] is not None:
+            assert 0.0 <= row["ratio"] <= 1.0 and len(row["singular"]) == 2
+    with pytest.raises(SystemExit):
+        spread.main([str(hop_roll_run), "flip"])
+    assert "one done from a hop" in capsys.readouterr().err

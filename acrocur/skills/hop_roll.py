@@ -22,12 +22,13 @@ class HopRoll(FromHop):
     # its explore it fits one on its own landings (docs/decisions.md, "Hop-roll fits its own R").
     refits_recovery_at = 0.25
     body_contact = True
-    # A roll's height comes with its length: the further ahead the body is planted, the lower
-    # the leg's vault over it. On C1, 24 small changes (σ 0.01) of each of 8 rolls at 1.4-1.6 m/s
-    # spread length and height along one line (correlation -0.97 to -1.00, its cross-spread a
-    # tenth of its length), and every run's points lie on one curve, from 0.5 m at 1.45 m high
-    # to 1.6 m at 1.15 m: no box of real width in both is ever covered. The paper's 0.5-2 m and
-    # 1.2-1.5 m are the two ends of such a curve. So a request asks for the length (and speed).
+    # A roll's height comes with its length (measured; why is not: perhaps the further ahead
+    # the body is planted, the lower the leg's vault over it). On C1, 24 small changes (σ 0.01)
+    # of each of 8 rolls at 1.4-1.6 m/s spread length and height along one line (correlation
+    # -0.94 to -1.00, the spread across it a tenth of that along it; scripts/outcome_spread.py),
+    # and every run's points lie on one curve, from 0.5 m at 1.45 m high to 1.6 m at 1.15 m: no
+    # box of real width in both is ever covered. The paper's 0.5-2 m and 1.2-1.5 m are the two
+    # ends of such a curve. So a request gives the hop speed and length.
     follows = ("height",)
     length_from_start = True
     explore_grid = {
