@@ -22,7 +22,7 @@ from acrocur.skills.base import UNITS, describe
 
 REPO = Path(__file__).resolve().parent.parent
 SHOTS = 3  # requests per skill, spread over the verified range
-CHAIN_SEED = 1  # the acrobatics chain shown
+CHAIN_SEEDS = range(1, 11)  # the acrobatics chains tried: the first that lands is shown
 
 
 def main() -> None:
@@ -91,8 +91,10 @@ def main() -> None:
             answer = learning.query(args.run, skill, request, simulate=True, motion=motion)
             o = answer["outcome"]
             status = "success" if o["success"] else f"failed ({o['failure']})"
+            # what was asked, and what a free parameter (a hop-roll's height) came to
+            shown = [*request, *answer.get("follows", ())]
             title = f"{skill}, asked {describe(request, request)}: {status}, achieved " + describe(
-                o, request
+                o, shown
             )
             name = f"{skill}-" + "-".join(f"{k}-{v:.2f}" for k, v in request.items()) + ".png"
             render.strobe(pictures / name, morph, motion[0], title=title)
@@ -178,27 +180,41 @@ def _replayed(
 
 
 def _chain(run: Path, morph, pictures: Path, entry: dict, phases: str) -> list[str]:
-    """One random chain (seed 1) as a strobe picture, or why there is none."""
-    try:
-        motion: list = []
-        answer = learning.query_chain(run, CHAIN_SEED, simulate=True, motion=motion)
-    except (learning.RunError, ValueError) as e:
-        return [f"No chain to show: {e}.", ""]
-    o = answer["outcome"]
+    """The first random chain of ``CHAIN_SEEDS`` that lands, as a strobe picture (the last
+    tried where none does), with those before it and where they fell; or why there is none."""
+    fell = []
+    for seed in CHAIN_SEEDS:
+        try:
+            motion: list = []
+            answer = learning.query_chain(run, seed, simulate=True, motion=motion)
+        except (learning.RunError, ValueError) as e:
+            return [f"No chain to show: {e}.", ""]
+        o = answer["outcome"]
+        if o["success"]:
+            break
+        fell.append(f"seed {seed}: {o['failure']}")
     skills = ", ".join(c["skill"] for c in answer["chain"])
     status = "success" if o["success"] else f"failed ({o['failure']})"
-    title = f"acrobatics, seed {CHAIN_SEED} ({skills}): {status}"
-    name = f"acrobatics-seed-{CHAIN_SEED}.png"
+    title = f"acrobatics, seed {seed} ({skills}): {status}"
+    name = f"acrobatics-seed-{seed}.png"
     render.strobe(pictures / name, morph, motion[0], title=title)
     rel = entry.get("reliability")
     rel_text = "no chains run" if rel is None else f"{100 * rel:.0f} % of chains succeed"
     print(f"{name}: {status}")
+    tried = []
+    if fell and o["success"]:
+        first = CHAIN_SEEDS[0]
+        tried = [
+            f"The first chain of seeds {first}–{seed} that lands; before it, {'; '.join(fell)}.",
+            "",
+        ]
     return [
         f"{rel_text} ({entry.get('total', 0)} trials: {phases}).",
         "",
+        *tried,
         f"![{title}](gallery/{name})",
         "",
-        f"`acrocur query RUN acrobatics --seed {CHAIN_SEED} --simulate --strobe {name}`",
+        f"`acrocur query RUN acrobatics --seed {seed} --simulate --strobe {name}`",
         "",
     ]
 
