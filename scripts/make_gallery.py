@@ -202,10 +202,12 @@ def _chain(run: Path, morph, pictures: Path, entry: dict, phases: str) -> list[s
     rel_text = "no chains run" if rel is None else f"{100 * rel:.0f} % of chains succeed"
     print(f"{name}: {status}")
     tried = []
-    if fell and o["success"]:
-        first = CHAIN_SEEDS[0]
+    if fell:
+        first, where = CHAIN_SEEDS[0], "; ".join(fell)
         tried = [
-            f"The first chain of seeds {first}–{seed} that lands; before it, {'; '.join(fell)}.",
+            f"The first chain of seeds {first}–{seed} that lands; before it, {where}."
+            if o["success"]
+            else f"None of the chains of seeds {first}–{seed} lands ({where}); the last:",
             "",
         ]
     return [
