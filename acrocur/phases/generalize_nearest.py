@@ -111,6 +111,7 @@ class GeneralizeNearest(Phase):
         # those the box spans and a request gives: all but the task parameters that follow
         # from the others (Skill.follows)
         self.box_params = tuple(k for k in self.params if k not in skill.follows)
+        self.box_task = tuple(k for k in self.box_params if k in skill.task_params)
         self.tol = {k: skill.tolerance[k] for k in self.params}
         self._cells: set[tuple[int, ...]] = set()
         self.model = self._thin(candidates, query) if candidates else None
@@ -201,20 +202,25 @@ class GeneralizeNearest(Phase):
         """A box's low and high edges, in the order of the box's parameters."""
         return tuple(np.array([box[k][i] for k in self.box_params]) for i in (0, 1))
 
-    def _nearest_errors(self, requests: np.ndarray) -> np.ndarray:
-        """Per request (rows of the box's parameters) and parameter: how far its nearest point
-        is, which is how far the outcome of the model's answer lands (a trial replays it)."""
-        params = self.box_params
-        columns = [self.params.index(k) for k in params]
+    def _nearest_values(self, requests: np.ndarray) -> np.ndarray:
+        """Per request (rows of the box's parameters): its nearest point's values, every
+        parameter's (the model's order), which is where the model's answer lands (a trial
+        replays it)."""
         return np.array(
             [
-                np.abs(
-                    np.array(self.model.nearest(dict(zip(params, q, strict=True))).values)[columns]
-                    - q
-                )
+                self.model.nearest(dict(zip(self.box_params, q, strict=True))).values
                 for q in requests
-            ]
-        ).reshape(len(requests), len(params))
+            ],
+            dtype=float,
+        ).reshape(len(requests), len(self.params))
+
+    def _nearest_errors(
+        self, requests: np.ndarray, nearest: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Per request (rows of the box's parameters) and parameter: how far its nearest point
+        is (``nearest``: those points' values, where already found)."""
+        nearest = self._nearest_values(requests) if nearest is None else nearest
+        return np.abs(nearest[:, [self.params.index(k) for k in self.box_params]] - requests)
 
     @property
     def densifying(self) -> bool:
@@ -247,8 +253,8 @@ class GeneralizeNearest(Phase):
         0.003 m from it in median), where the validation's requests would find none."""
         space = self.skill.space
         lo, hi = self._bounds(self.box)
-        task = [i for i, k in enumerate(self.box_params) if k in self.skill.task_params]
-        columns = [self.params.index(self.box_params[i]) for i in task]
+        task = [self.box_params.index(k) for k in self.box_task]
+        columns = [self.params.index(k) for k in self.box_task]
         allowed = BOX_TOLERANCE * (hi - lo)[task]
         drafts = []
         for q in rng.uniform(lo, hi, size=(n * DENSIFY_DRAWS, len(self.box_params))):
@@ -286,9 +292,10 @@ class GeneralizeNearest(Phase):
                 # box at 0.10-0.20 m/s hops, where nothing verified).
                 self.box = self._covered_box(within=self.box)
             return
-        task = [k for k in self.box_params if k in self.skill.task_params]
         for spec, out in zip(specs, outcomes, strict=True):
-            errors = tuple(abs(out.achieved.get(k, np.inf) - spec.request[k]) for k in task)
+            errors = tuple(
+                abs(out.achieved.get(k, np.inf) - spec.request[k]) for k in self.box_task
+            )
             self.results.append(
                 (tuple(spec.request[k] for k in self.box_params), bool(out.success), errors)
             )
@@ -301,7 +308,7 @@ class GeneralizeNearest(Phase):
         x = np.array([v for v, _, _ in self.results]).reshape(-1, len(params))
         success = np.array([s for _, s, _ in self.results], dtype=bool)
         errors = np.zeros_like(x)  # the init parameters' columns count as no error
-        task = [i for i, k in enumerate(params) if k in self.skill.task_params]
+        task = [params.index(k) for k in self.box_task]
         errors[:, task] = np.array([e for _, _, e in self.results]).reshape(len(x), len(task))
         # The same judgement of many more requests, from the points alone: a box of a few dozen
         # trials at 90 % may cover less (C1, seed 1: a hop-roll box verified at 90 % on 50 had
@@ -310,7 +317,8 @@ class GeneralizeNearest(Phase):
         lo, hi = self._bounds(self.box)
         rng = np.random.default_rng([*self.seed, 1])
         predicted = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(params)))
-        predicted_errors = self._nearest_errors(predicted)
+        nearest = self._nearest_values(predicted)
+        predicted_errors = self._nearest_errors(predicted, nearest)
         init = [params.index(k) for k in self.skill.init_params]
         predicted_errors[:, init] = 0.0  # judged as the trials are, by the task parameters
         box = _widest_box(
@@ -338,11 +346,8 @@ class GeneralizeNearest(Phase):
             predicted_ok = float(on_target[in_box].mean())
             # what a free parameter comes to over the box: its values at the points answering
             for k in m.free:
-                got = [
-                    m.nearest(dict(zip(params, q, strict=True))).values[self.params.index(k)]
-                    for q in predicted[in_box]
-                ]
-                follows[k] = [float(min(got)), float(max(got))]
+                got = nearest[in_box, self.params.index(k)]
+                follows[k] = [float(got.min()), float(got.max())]
         m.validation = {
             "trials": len(self.results),
             "asked_in": {k: list(v) for k, v in self.box.items()},
@@ -350,11 +355,7 @@ class GeneralizeNearest(Phase):
             "successes": int(success.sum()),
             "within_tolerance": int(ok[inside].sum()),
             # what a verified request's length and height had to come within (m)
-            "tolerance": {
-                k: BOX_TOLERANCE * (box[k][1] - box[k][0])
-                for k in params
-                if k in self.skill.task_params
-            }
+            "tolerance": {k: BOX_TOLERANCE * (box[k][1] - box[k][0]) for k in self.box_task}
             if box
             else {},
             # task parameters the box leaves out, and what they come to in it
