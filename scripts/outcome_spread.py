@@ -42,11 +42,12 @@ def spread(offsets: np.ndarray) -> dict:
     if len(offsets) < MIN_SPREAD:
         return {"singular": None, "ratio": None, "correlation": None}
     sv = np.linalg.svd(offsets, compute_uv=False)
-    corr = np.corrcoef(offsets.T)[0, 1] if offsets.std(axis=0).min() > 0 else float("nan")
+    # none where one parameter did not move at all (JSON has no NaN)
+    corr = float(np.corrcoef(offsets.T)[0, 1]) if offsets.std(axis=0).min() > 0 else None
     return {
         "singular": [float(v) for v in sv],
         "ratio": float(sv[1] / sv[0]) if sv[0] > 0 else None,
-        "correlation": float(corr),
+        "correlation": corr,
     }
 
 
@@ -134,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         "changes": args.changes,
         "tolerance": dict(zip(TASK, tol.tolist(), strict=True)),
         "median_ratio": float(np.median(ratios)) if ratios else None,
-        "median_abs_correlation": float(np.nanmedian(corrs)) if corrs else None,
+        "median_abs_correlation": float(np.median(corrs)) if corrs else None,
         "successes": rows,
     }
     if args.json:
@@ -150,14 +151,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{head} {r['succeeded']} of {args.changes} succeed")
             continue
         a, b = r["singular"]
+        corr = "none" if r["correlation"] is None else f"{r['correlation']:+.2f}"
         print(
             f"{head} {r['succeeded']} of {args.changes} succeed; spread {a:.2f} and {b:.2f}"
-            f" tolerances, correlation {r['correlation']:+.2f}"
+            f" tolerances, correlation {corr}"
         )
     if ratios:
+        corr = summary["median_abs_correlation"]
         print(
             f"median second/first spread {summary['median_ratio']:.2f}, median |correlation| "
-            f"{summary['median_abs_correlation']:.2f}"
+            + ("none" if corr is None else f"{corr:.2f}")
         )
     return 0
 
