@@ -155,6 +155,11 @@ class GaitLibrary:
         w = (v - s[j - 1]) / (s[j] - s[j - 1])
         return tuple((1 - w) * x[j - 1] + w * x[j] for x in (self._e, self._p, self._K))
 
+    def off(self, speed: float, state: FigureState) -> float:
+        """|e − e*| of landing ``state`` from the gait at ``speed`` m/s (:meth:`at`), in LQR
+        scales."""
+        return float(np.linalg.norm((landing_vector(state) - self.at(speed)[0]) / STATE_SCALE))
+
     def hop_at(self, speed: float, state: FigureState) -> Action:
         """The hop that holds landing ``state`` on the gait at ``speed`` m/s (:meth:`at`)."""
         e, p, K = self.at(speed)

@@ -18,7 +18,9 @@ Two forms:
   2. the **catch**: the gait of the library (``gaits.py``) whose fixed landing state is nearest
      the landing after them, each hop corrected by its LQR gain, p = p* − K (e − e*);
   3. the **ramp**: every ``RAMP_DWELL`` hops, the gait one ``RAMP_STEP`` nearer a target speed
-     (the next skill's hop speed in a chain; ``target`` otherwise).
+     (the next skill's hop speed in a chain; ``target`` otherwise). A chain's recovery
+     (:class:`SettlingRecovery`) instead moves ``RAMP_RATE`` a hop, and only from a landing on
+     the gait it holds, so the next skill starts from that gait's landing, as it was learned.
 
   The model's speed R(s) is the speed of the gait caught.
 """
@@ -44,6 +46,14 @@ RECOVERY_HOPS = 5  # hops after the skill's landing (spec §5)
 TRANSITIONS = 2  # fixed hops between a fast landing and the catch
 RAMP_STEP = 0.1  # m/s: a ramp's change of gait
 RAMP_DWELL = 2  # hops at each gait of a ramp
+# A chain's ramp (SettlingRecovery) moves the gait it holds RAMP_RATE a hop, and only from a
+# landing on that gait: within SETTLED of its fixed landing, or where the landings have stopped
+# moving (within STILL of the one before; a gait's LQR may hold a landing a little off its
+# fixed one for good). One gait of the library to the next is 1-6 LQR scales on C1, and a
+# landing that far off the gait held may never come back (docs/decisions.md, "Recovery").
+RAMP_RATE = 0.05  # m/s a hop
+SETTLED = 1.0  # LQR scales
+STILL = 0.1  # LQR scales
 STATES = 300  # landing states drawn from the log at most
 # The fit
 FIT_STATES = 24  # landings a candidate is scored on (and as many held out)
@@ -75,11 +85,14 @@ class RecoveryModel:
     first_trial: int = 0
     hops: int = FIT_HOPS
 
-    def start(self, landing: FigureState) -> Recovering:
-        """The controller of the hops after ``landing``. (Every landing gets the transition
-        hops: on C1 a flip's or roll's landing lies 30-60 LQR scales from the nearest gait's,
-        and a catch at once stood 5 hops after 8 of 60 roll landings, the transitions 14.)"""
-        return Recovering(self, self.transitions, self.target)
+    def start(self, landing: FigureState, settling: bool = False) -> Recovering:
+        """The controller of the hops after ``landing``; with ``settling``, the one whose ramp
+        waits for each gait (:class:`SettlingRecovery`, a chain's). (Every landing gets the
+        transition hops: on C1 a flip's or roll's landing lies 30-60 LQR scales from the
+        nearest gait's, and a catch at once stood 5 hops after 8 of 60 roll landings, the
+        transitions 14.)"""
+        kind = SettlingRecovery if settling else Recovering
+        return kind(self, self.transitions, self.target)
 
     @property
     def recovered(self) -> float:
@@ -151,6 +164,52 @@ class Recovering:
                 target = self.target if toward is None else toward
                 self.gait = library.step_toward(self.gait, target, RAMP_STEP)
         return library.hop(self.gait, state)
+
+    def holds(self, speed: float) -> bool:
+        """Whether the recovery holds the library's gait nearest ``speed`` m/s."""
+        return self.gait == self.model.gaits.index(speed)
+
+
+class SettlingRecovery(Recovering):
+    """A recovery whose ramp waits for each gait: the gait held (any speed, between the
+    library's by :meth:`GaitLibrary.at`) moves ``RAMP_RATE`` toward the target from each
+    landing on it, and no further from any other. A chain's: its ramp to the next skill's hop
+    speed ends when the figure hops on that gait, not when the gait is switched to it. (The
+    skills' own trials keep :class:`Recovering`, the recovery their points were judged with.)"""
+
+    def __init__(self, model: RecoveryModel, transitions: Sequence[Action], target: float):
+        super().__init__(model, transitions, target)
+        self.held: float | None = None  # m/s: the gait held, once caught
+        self.off = math.inf  # LQR scales: the last landing's |e − e*| from the gait held
+        self._last: np.ndarray | None = None  # the landing vector before, in LQR scales
+        self.settled = False  # whether the last landing was on the gait held
+
+    @property
+    def speed(self) -> float:
+        return math.nan if self.held is None else self.held
+
+    def next(self, state: FigureState, toward: float | None = None) -> Action:
+        self.hops += 1
+        if self.hops <= len(self.transitions):
+            return self.transitions[self.hops - 1]
+        library = self.model.gaits
+        if self.held is None:  # the catch
+            self.gait = library.nearest_state(state)
+            self.held = library.speeds[self.gait]
+        e = gaits.landing_vector(state) / gaits.STATE_SCALE
+        self.off = library.off(self.held, state)
+        still = self._last is not None and float(np.linalg.norm(e - self._last)) <= STILL
+        self._last = e
+        self.settled = self.off <= SETTLED or still
+        if self.settled:
+            target = self.target if toward is None else toward
+            self.held += max(-RAMP_RATE, min(RAMP_RATE, target - self.held))
+            self.gait = library.index(self.held)
+        return library.hop_at(self.held, state)
+
+    def holds(self, speed: float) -> bool:
+        """Whether the gait held is the one at ``speed`` m/s and the last landing was on it."""
+        return self.held is not None and abs(self.held - speed) < 1e-9 and self.settled
 
 
 def hops_stood(sim, model: RecoveryModel, landing: FigureState, hops: int | None = None) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import shutil
 
 import numpy as np
@@ -672,6 +673,56 @@ def test_a_ramp_repeats_until_its_gait_is_at_the_next_skills_speed(c1, hop_flip_
     assert seq.held[ramp_end] == lib.speeds[lib.index(slow)]
     steps = round((fast - lib.speeds[lib.index(slow)]) / recovery.RAMP_STEP)
     assert ramp_end == steps * recovery.RAMP_DWELL  # two hops a step of 0.1 m/s
+    assert all(h != h for h in seq.held[ramp_end + 1 :])  # the hops at the speed: open loop
+
+
+def test_a_chains_ramp_moves_only_from_landings_on_its_gait(c1, hop_flip_skill_run):
+    """A chain's recovery (``SettlingRecovery``): from a steady hop it heads for a slower
+    speed, ``RAMP_RATE`` a hop at most and only from a landing on the gait held, and the last
+    ramp hop repeats until it holds the gait at that speed and lands on it."""
+    from acrocur import gaits, recovery
+    from acrocur.skills.sequence import Sequence
+
+    run = hop_flip_skill_run
+    r = recovery.RecoveryModel.from_dict(
+        json.loads((run / "models" / "recovery-hop-flip.json").read_text())
+    )
+    hop = skill_model.load(run, "hop")
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+    lib = r.gaits
+    slow = 0.55  # between the library's gaits
+    fast = lib.speeds[lib.index(min(1.0, lib.learned_top))]
+    landing = gaits.GaitFinder(sim, hop).steady(fast)
+    assert isinstance(r.start(landing, settling=True), recovery.SettlingRecovery)
+    assert type(r.start(landing)) is recovery.Recovering  # a skill's own trial keeps its R
+    settling = recovery.SettlingRecovery(r, [], r.target)
+    stages = [
+        *Sequence.recovery(2, toward=slow),
+        *Sequence.ramp(slow, 2, most=40),
+        *Sequence.hops(slow, 3),
+    ]
+    seq = Sequence(stages, hop, recovering=settling)
+    was_settled: list[bool] = []
+    control = seq._control
+
+    def watched(landing, k, start):
+        action = control(landing, k, start)
+        was_settled.append(settling.settled)
+        return action
+
+    seq._control = watched
+    sim.reset(np.array(landing.qpos), np.array(landing.qvel))
+    ep = seq.run(sim)
+    assert ep.completed, ep.reason
+    ramp_end = len(seq._emitted) - 1 - seq._emitted[::-1].index(3)
+    held = np.array(seq.held[: ramp_end + 1])  # m/s, the gait held after each landing
+    rate = recovery.RAMP_RATE
+    assert abs(held[0] - fast) <= rate + 1e-12  # caught on the gait it hops in
+    moves = np.abs(np.diff(np.concatenate([[fast], held])))
+    assert np.all(moves <= rate + 1e-12)
+    assert all(ok for ok, m in zip(was_settled, moves, strict=False) if m > 0)
+    assert abs(held[-1] - slow) < 1e-9 and was_settled[ramp_end]
+    assert ramp_end + 1 >= math.ceil((fast - slow) / rate - 1e-9)
     assert all(h != h for h in seq.held[ramp_end + 1 :])  # the hops at the speed: open loop
 
 

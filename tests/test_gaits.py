@@ -65,6 +65,13 @@ def test_a_ramp_moves_one_step_at_a_time_and_the_library_round_trips(library):
     np.testing.assert_allclose(gaits.params(gaits.action(p)), p)
 
 
+def test_a_steady_hops_landing_is_on_its_own_gait_and_off_the_others(c1, library):
+    hop, lib = library
+    v = lib.speeds[lib.index(min(1.0, lib.learned_top))]
+    landing = gaits.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop).steady(v)
+    assert lib.off(v, landing) <= recovery.SETTLED < lib.off(v + 0.3, landing)
+
+
 def test_a_ramp_crosses_a_gap_in_the_library_both_ways():
     """Gaits 0.1 m/s apart but for a gap from 1.2 to 1.7 m/s (seed 2's library on C1): a
     ramp steps over it to the gait beyond, and stops at the gait nearest its target."""

@@ -5,12 +5,12 @@ verified range, its parameters uniform in that range, its action the model's ans
 starts from rest, so it may open a chain only; each hop-flip or hop-roll is done as it was
 learned, after ``PRE_HOPS`` hops at its speed αv and ``HOLD_HOPS`` more (below). Between
 them the skill before recovers (``recovery.py``; each with the R it was learned with) heading
-for that speed αv, and then ramps on at the recovery's pace until it is there (``RAMP_MOST``
-hops at most; a jump from a 3 m/s landing to a slow hop falls). Without a fitted recovery,
-``RAMP_HOPS`` hops change the speed evenly from the rule's. A chain succeeds when every stage
-lands on its foot and every skill turns fully; its measures say how many skills landed
-(``landed``) and how many came within tolerance of their request (``on_target``), and each
-skill's length and height (``length_1``, ``height_1``, …).
+for that speed αv, and then ramps on at the recovery's pace until it holds that gait and
+lands on it (``RAMP_MOST`` hops at most; a jump from a 3 m/s landing to a slow hop falls).
+Without a fitted recovery, ``RAMP_HOPS`` hops change the speed evenly from the rule's. A chain
+succeeds when every stage lands on its foot and every skill turns fully; its measures say how
+many skills landed (``landed``) and how many came within tolerance of their request
+(``on_target``), and each skill's length and height (``length_1``, ``height_1``, …).
 
 The trial's spec carries the chain with the actions as drawn (``TrialSpec.chain``), so a row
 replays without the models.
@@ -47,7 +47,9 @@ from acrocur.trial import TrialOutcome, TrialSpec
 CHAIN_LENGTH = 5  # skills per chain (spec §9: random chains of 5 skills)
 CHAINED = ("flip", "hop-flip", "hop-roll")
 RAMP_HOPS = 3  # hops between one skill's recovery and the next one's hops at αv
-RAMP_MOST = 60  # hops the last may take to reach αv: 3 m/s to 0.1 m/s, 0.1 m/s every 2 hops
+# hops the last may take to reach αv and land on its gait: at RAMP_RATE (0.05 m/s) a hop, from
+# a catch at 1.1 m/s to 0.5 m/s in 12 hops, from 3 m/s to 0.1 m/s in 58
+RAMP_MOST = 60
 ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from their start
 # Hops on the gait at αv before a skill from a hop, beyond the PRE_HOPS it was learned with.
 # Measured on C1 (seed 1), the chains phase with its points qualified under the same hold: 5
@@ -56,8 +58,12 @@ ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from the
 # qualified points, 10 more hops make 0 of 40. Measured again with the hop-flip boxes at
 # 0.75-0.98 / 0.75-0.90 m/s hops (seed 1 / seed 2, docs/decisions.md "Fast hop-flips"): 0 / 5 /
 # 10 / 20 / 30 more hops, 56 / 70 / 75 / 83 / 78 % of seed 1's chains and 0 / 0 / 100 / 63 % (to
-# 20) of seed 2's succeed; 20 simulates the phase 37 % longer, over the run's 10 minutes.
-HOLD_HOPS = 10
+# 20) of seed 2's succeed; 20 simulates the phase 37 % longer, over the run's 10 minutes. With
+# the chains' ramps waiting for each gait (recovery.SettlingRecovery; the phase learned again on
+# copies, seeds 1 / 2): 3 / 5 / 10 more hops, 66 / 77 / 68 % and 63 / 60 / 66 % of the second
+# half's chains succeed, the phase stepping 76 / 79 / 101 M and 73 / 79 / 95 M times (78 M and
+# 76 M before, with 10 hops and ramps that did not wait: 69 % / 52 %).
+HOLD_HOPS = 5
 QUALIFY_HOPS = 20  # recovery hops a qualifying trial asks of its point (a skill's trial: 5)
 QUALIFY_REQUESTS = 2000  # random requests in a box: the points answering them are candidates
 
@@ -257,7 +263,8 @@ class Acrobatics(Skill):
         recoveries = {n: self.recovery_of(spec, n) for n in self.recovery_skills}
         fitted = self._fallback(recoveries)
         gaits = fitted.gaits if fitted is not None else None  # every fitted R carries the library
-        seq = Sequence(self.stages(chain, recoveries), self.model_of(spec, "hop"), gaits=gaits)
+        hop = self.model_of(spec, "hop")
+        seq = Sequence(self.stages(chain, recoveries), hop, gaits=gaits, settling=True)
         first = chain[0]
         if gaits is not None and first["skill"] != "flip":  # its hops start on their gait
             sim.reset(*gaits.landing_pose(sim, first["init"]["speed"]))

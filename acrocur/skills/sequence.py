@@ -73,13 +73,16 @@ class Sequence:
         hop: ChainModel,
         recovering: Recovering | None = None,
         gaits: GaitLibrary | None = None,
+        settling: bool = False,
     ):
         """``recovering``: a fitted recovery already under way where the stages begin with its
         hops (a sequence started from a landing rather than from rest); ``gaits``: the library
-        the "gait" stages hop on."""
+        the "gait" stages hop on; ``settling``: the skills' recoveries ramp as a chain's do,
+        waiting for each gait (``recovery.SettlingRecovery``)."""
         self.stages = stages
         self.hop = hop
         self.gaits = gaits
+        self.settling = settling
         # skill stage -> (pitch, foot x, the action's index in the episode)
         self._start: dict[int, tuple[float, float, int]] = {}
         self._recovery: float | None = None  # m/s, the rule's R
@@ -145,7 +148,7 @@ class Sequence:
         stage, r = self.stages[i], self._recovering
         if stage.kind == "ramp" and r is not None and r.gait is not None:
             repeated = len(self._emitted) - self._emitted.index(i)
-            if repeated < stage.repeats and r.gait != r.model.gaits.index(stage.speed):
+            if repeated < stage.repeats and not r.holds(stage.speed):
                 return i
         return i + 1
 
@@ -162,7 +165,8 @@ class Sequence:
                 self.turn_failed_at = i - 1
                 return None
             self._recovery = recovery_speed(self.hop, state)
-            self._recovering = skill.recovery.start(state) if skill.recovery else None
+            r = skill.recovery
+            self._recovering = r.start(state, self.settling) if r is not None else None
         self._emitted.append(i)
         self.held.append(math.nan)
         if stage.kind == "skill":
