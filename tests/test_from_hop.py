@@ -641,23 +641,31 @@ def test_hop_flip_recovers_with_a_recovery_fitted_from_the_flips_landing_states(
     assert caught and all(v in library.speeds for (v,) in caught)
 
 
-def test_a_ramp_repeats_until_its_gait_is_at_the_next_skills_speed(c1, hop_flip_skill_run):
-    """From a steady hop caught by the fitted recovery, the recovery heads for a slower speed
-    and the last ramp hop repeats until the gait held is the one at that speed; then the hops
-    at that speed follow, open loop."""
+def _steady_hop_and_recovery(c1, run):
+    """(simulator, hop model, the run's hop-flip recovery, the fastest gait of 1 m/s or less,
+    the steady landing of that gait)."""
     from acrocur import gaits, recovery
-    from acrocur.skills.sequence import Sequence
 
-    run = hop_flip_skill_run
     r = recovery.RecoveryModel.from_dict(
         json.loads((run / "models" / "recovery-hop-flip.json").read_text())
     )
     hop = skill_model.load(run, "hop")
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
     lib = r.gaits
-    slow = 0.5
     fast = lib.speeds[lib.index(min(1.0, lib.learned_top))]
-    landing = gaits.GaitFinder(sim, hop).steady(fast)
+    return sim, hop, r, fast, gaits.GaitFinder(sim, hop).steady(fast)
+
+
+def test_a_ramp_repeats_until_its_gait_is_at_the_next_skills_speed(c1, hop_flip_skill_run):
+    """From a steady hop caught by the fitted recovery, the recovery heads for a slower speed
+    and the last ramp hop repeats until the gait held is the one at that speed; then the hops
+    at that speed follow, open loop."""
+    from acrocur import recovery
+    from acrocur.skills.sequence import Sequence
+
+    sim, hop, r, fast, landing = _steady_hop_and_recovery(c1, hop_flip_skill_run)
+    lib = r.gaits
+    slow = 0.5
     stages = [
         *Sequence.recovery(2, toward=slow),
         *Sequence.ramp(slow, 2, most=30),
@@ -680,19 +688,11 @@ def test_a_chains_ramp_moves_only_from_landings_on_its_gait(c1, hop_flip_skill_r
     """A chain's recovery (``SettlingRecovery``): from a steady hop it heads for a slower
     speed, ``RAMP_RATE`` a hop at most and only from a landing on the gait held, and the last
     ramp hop repeats until it holds the gait at that speed and lands on it."""
-    from acrocur import gaits, recovery
+    from acrocur import recovery
     from acrocur.skills.sequence import Sequence
 
-    run = hop_flip_skill_run
-    r = recovery.RecoveryModel.from_dict(
-        json.loads((run / "models" / "recovery-hop-flip.json").read_text())
-    )
-    hop = skill_model.load(run, "hop")
-    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
-    lib = r.gaits
+    sim, hop, r, fast, landing = _steady_hop_and_recovery(c1, hop_flip_skill_run)
     slow = 0.55  # between the library's gaits
-    fast = lib.speeds[lib.index(min(1.0, lib.learned_top))]
-    landing = gaits.GaitFinder(sim, hop).steady(fast)
     assert isinstance(r.start(landing, settling=True), recovery.SettlingRecovery)
     assert type(r.start(landing)) is recovery.Recovering  # a skill's own trial keeps its R
     settling = recovery.SettlingRecovery(r, [], r.target)
