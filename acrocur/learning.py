@@ -282,7 +282,7 @@ def query(
         "request": dict(request),
         "in_range": model.covers(request),
         "range": model.range,
-        **({"follows": list(model.free)} if getattr(model, "free", ()) else {}),
+        **({"follows": list(model.free)} if model.free else {}),
         "action": action.to_list(),
         # the initial conditions the action is run from: a learned approach (hop-flip, hop-roll)
         "approach": model.approach(request),

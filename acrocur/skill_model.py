@@ -67,6 +67,7 @@ class ChainModel:
         return (self.param,)
 
     answers = params  # a request gives its one parameter
+    free = ()  # and none follows from it (a class attribute: not a field of the model)
 
     @property
     def range(self) -> dict[str, list[float]] | None:
