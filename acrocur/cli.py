@@ -323,9 +323,9 @@ def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_j
             )
         if simulate:
             o = answer["outcome"]
-            # what was asked, and what a free parameter (a hop-roll's height) came to
-            shown = [*request, *(k for k in answer.get("follows", ()) if k not in request)]
-            got = ", ".join(f"{k} {o[k]:.3f}" for k in shown if k in o)
+            got = ", ".join(
+                f"{k} {o[k]:.3f}" for k in learning.shown_params(request, answer) if k in o
+            )
             click.echo(
                 f"  outcome: {'success' if o['success'] else 'FAILED: ' + str(o['failure'])}"
                 f"{'; ' + got if got else ''}"

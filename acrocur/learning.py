@@ -312,6 +312,12 @@ def query(
     return answer
 
 
+def shown_params(request: dict[str, float], answer: dict[str, Any]) -> list[str]:
+    """The parameters a query's outcome is shown in: those asked, then those that follow from
+    them (``answer["follows"]``: a hop-roll's height) and were not asked."""
+    return [*request, *(k for k in answer.get("follows", ()) if k not in request)]
+
+
 def query_chain(
     run_dir: Path, seed: int | None, *, simulate: bool = False, motion: list | None = None
 ) -> dict[str, Any]:

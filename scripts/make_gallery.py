@@ -91,8 +91,7 @@ def main() -> None:
             answer = learning.query(args.run, skill, request, simulate=True, motion=motion)
             o = answer["outcome"]
             status = "success" if o["success"] else f"failed ({o['failure']})"
-            # what was asked, and what a free parameter (a hop-roll's height) came to
-            shown = [*request, *answer.get("follows", ())]
+            shown = learning.shown_params(request, answer)
             title = f"{skill}, asked {describe(request, request)}: {status}, achieved " + describe(
                 o, shown
             )
