@@ -63,6 +63,37 @@ def test_the_actuator_pd_follows_a_pd_computed_in_python(c1):
     np.testing.assert_allclose(fast.qpos, ref.qpos, atol=1e-9)
 
 
+@pytest.mark.parametrize("name", ["C1", "C2", "C5"])
+def test_the_ground_pairs_collide_as_the_geoms_collision_bits_did(name):
+    """The figure meets the ground through explicit pairs, which skip the broad phase. Against
+    the same model colliding by contype/conaffinity bits (the mixing MuJoCo does itself), a
+    motion that falls onto the leg and the body gives the same steps, bit for bit."""
+    from acrocur import morphology
+
+    morph = morphology.resolve(name)
+    by_bits = model.build_spec(morph)
+    for pair in list(by_bits.pairs):
+        by_bits.delete(pair)
+    for g in by_bits.geoms:
+        g.contype, g.conaffinity = (0, 1) if g.name == model.GROUND else (1, 0)
+    paired, bits = model.compile_model(morph), by_bits.compile()
+    assert paired.npair == 3 and bits.npair == 0
+    a, b = mujoco.MjData(paired), mujoco.MjData(bits)
+    rng = np.random.default_rng(0)
+    touched = set()
+    for k in range(400):  # 2 s: hops and kicks, then the figure on the ground
+        if k % 20 == 0:
+            kp = rng.uniform(50.0, 3000.0)
+            a.ctrl[:] = b.ctrl[:] = [kp, kp * rng.uniform(-2.0, 2.0), 2 * math.sqrt(kp)]
+        mujoco.mj_step(paired, a, nstep=10)
+        mujoco.mj_step(bits, b, nstep=10)
+        np.testing.assert_array_equal(a.qpos, b.qpos)
+        np.testing.assert_array_equal(a.qvel, b.qvel)
+        assert a.ncon == b.ncon
+        touched |= {mujoco.mj_id2name(paired, mujoco.mjtObj.mjOBJ_GEOM, c.geom2) for c in a.contact}
+    assert touched == {model.LEG, model.BODY, model.FOOT}
+
+
 @pytest.mark.parametrize(
     ("track_height", "body_contact"), [(False, False), (True, False), (True, True)]
 )
