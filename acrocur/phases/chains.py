@@ -19,9 +19,10 @@ Two steps, each a phase name in the log:
   more than ``DROP_RATE`` of the chains it was in (once ``DROP_AFTER`` failures are) is drawn
   no more. The second half draws from the points left, and the share of its chains that
   succeed is the acrobatics model's reliability: what a chain drawn from the model's points
-  gives. On C1 (seed 1) three of the 10 qualified hop-flip points made most of the failures
-  and were dropped: 818 of the first half's 931 chains succeeded and 850 of the
-  second half's (91 %), where 1,226 of 1,862 (66 %) did with every qualified point.
+  gives. A chain of 5 needs each link to hold about 98 % of the time, so a point is dropped
+  at 5 % charged, after 2 failures: on C1 that takes the second half's chains from 77 % / 60 %
+  (seed 1 / seed 2; 20 % after 5 failures) to 95 % / 92 % (docs/decisions.md, "Chains that
+  hold: drop at 5 %").
 
 Nothing is searched or fitted: each chained skill answers from its own model (paper: "each
 skill returns actions that already lie on reliable manifolds").
@@ -43,8 +44,10 @@ from acrocur.trial import TrialOutcome, TrialSpec
 BATCH = 64
 QUALIFY_SHARE = 0.5  # of the phase's budget, at most, for qualifying trials
 PRUNE_SHARE = 0.5  # of the chains, the first: failing points are dropped as they show
-DROP_RATE = 0.2  # a point is dropped where more of the chains it was in fell at it
-DROP_AFTER = 5  # failures charged to a point before its rate is trusted
+DROP_RATE = 0.05  # a point is dropped where more of the chains it was in fell at it
+# Failures charged to a point before its rate is trusted. Two: seed 2's hop-rolls spread over
+# 129 points, 10-20 chains each, and a point falling in 3 of 9 never reached 5 failures.
+DROP_AFTER = 2
 
 
 class Chains(Phase):
