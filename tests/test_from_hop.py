@@ -503,7 +503,7 @@ def test_chains_drop_the_qualified_points_that_make_them_fail_then_measure_the_r
     """The first half of the chains charges each failure to a link; a point charged with more
     than DROP_RATE of its chains is drawn no more, and the second half, drawn from the rest,
     is the reliability. Outcomes are made up here (no simulation): one point fails every chain
-    it is in."""
+    it is in, another only the first, which is too few failures to trust its rate."""
     from acrocur.phases.chains import DROP_AFTER, Chains
     from acrocur.trial import TrialOutcome
 
@@ -522,7 +522,8 @@ def test_chains_drop_the_qualified_points_that_make_them_fail_then_measure_the_r
         trial, batch = trial + len(specs), batch + 1
     hop_flips = phase.qualified["hop-flip"]
     assert len(hop_flips) >= 2
-    bad = hop_flips[0]
+    bad, once = hop_flips[0], hop_flips[1]
+    once_failed = False
     seen = []
     while phase.model is None:
         pruning = phase.pruning
@@ -539,16 +540,21 @@ def test_chains_drop_the_qualified_points_that_make_them_fail_then_measure_the_r
                 None,
             )
             failure = None if at is None else f"fall:leg in recovery hop 1 after hop-flip #{at + 1}"
+            once_at = next((j for j, c in enumerate(chain) if c.get("trial_id") == once), None)
+            if failure is None and once_at is not None and not once_failed:
+                failure = f"fall:leg in recovery hop 1 after hop-flip #{once_at + 1}"
+                once_failed = True
             specs.append(TrialSpec(trial + i, "acrobatics", "chains", d.action, chain=d.chain))
             outs.append(outcome(trial + i, failure))
             seen.append((pruning, at is not None))
         phase.tell(specs, outs)
         trial, batch = trial + len(specs), batch + 1
+    assert once_failed and DROP_AFTER > 1
     assert phase.dropped["hop-flip"] == [bad] and not phase.dropped["flip"]
     assert sum(bad_in for pruning, bad_in in seen if pruning) >= DROP_AFTER
     assert not any(bad_in for pruning, bad_in in seen if not pruning)  # drawn no more
     model = phase.model
-    assert model.reliability == 1.0 and model.validation["trials"] == 200
+    assert model.reliability >= 199 / 200 and model.validation["trials"] == 200
     assert model.validation["pruning"]["dropped"]["hop-flip"] == [bad]
     assert bad not in model.qualified["hop-flip"]
     assert sorted(model.qualified["hop-flip"] + [bad]) == sorted(hop_flips)
