@@ -329,11 +329,14 @@ def query_chain(
     skill = make_skill("acrobatics", morph)
     skill.bind(trial_context(run_dir, skill))
     context = trial_context(run_dir, skill, skill.carried)
-    # the points the run's chains phase qualified, where it has run (phases/chains.py)
+    # the points the run's chains phase qualified and the pairs it dropped, where it has run
+    # (phases/chains.py)
     learned = skill_model.model_path(run_dir, "acrobatics").is_file()
-    qualified = skill_model.load(run_dir, "acrobatics").qualified if learned else None
+    chains = skill_model.load(run_dir, "acrobatics") if learned else None
+    qualified = chains.qualified if chains else None
+    avoid = set(chains.avoid) if chains else set()
     try:
-        chain = skill.sample_chain(np.random.default_rng(seed), qualified=qualified)
+        chain = skill.sample_chain(np.random.default_rng(seed), qualified=qualified, avoid=avoid)
     except ValueError as e:
         raise RunError(f"{run_dir}: {e}") from None
     answer: dict[str, Any] = {

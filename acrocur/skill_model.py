@@ -313,7 +313,8 @@ class ChainReliability:
     "range" is empty and its reliability is the share of chains that succeeded, of those drawn
     after the phase dropped the points that made chains fail. ``qualified``: per chained skill,
     the trial ids of its points that qualified and were not dropped, the only ones its chains
-    draw (None, or none of a hop-flip or hop-roll: they draw every point)."""
+    draw (None, or none of a hop-flip or hop-roll: they draw every point). ``avoid``: pairs of
+    trial ids, a point and the one after it, that its chains do not draw one after the other."""
 
     skill: str
     skills: list[str]  # the skills its chains were drawn from
@@ -321,6 +322,7 @@ class ChainReliability:
     validation: dict[str, Any] = field(default_factory=dict)
     trial_ids: list[int] = field(default_factory=list)
     qualified: dict[str, list[int]] | None = None
+    avoid: list[tuple[int, int]] = field(default_factory=list)
     params: tuple[str, ...] = ()
     range: dict[str, list[float]] = field(default_factory=dict)
 
@@ -338,6 +340,7 @@ class ChainReliability:
             "validation": self.validation,
             "trial_ids": self.trial_ids,
             "qualified": self.qualified,
+            "avoid": [list(pair) for pair in self.avoid],
         }
 
     @classmethod
@@ -349,6 +352,7 @@ class ChainReliability:
             d.get("validation", {}),
             d["trial_ids"],
             d.get("qualified"),
+            [tuple(pair) for pair in d.get("avoid", [])],
         )
 
 

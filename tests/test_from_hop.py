@@ -497,67 +497,123 @@ def test_a_chain_failure_is_charged_to_the_skill_that_fell_or_whose_landing_the_
     assert charged(None) is None and charged("diverged at action 3") is None
 
 
+def _chains_phase_run(acro, fail):
+    """A chains phase over ``acro``'s points with made-up outcomes (no simulation): every
+    candidate qualifies, and a chain fails as ``fail(chain)`` says (a failure text, or None).
+    Returns the phase and each chain drawn, with whether it was drawn while pruning."""
+    from acrocur.phases.chains import Chains
+    from acrocur.trial import TrialOutcome
+
+    n_candidates = len(Chains(acro, seed=(1, 4, 0), budget=10_000).candidates)
+    phase = Chains(acro, seed=(1, 4, 0), budget=n_candidates + 400)  # 200 chains a half
+    outcome = lambda t, failure: TrialOutcome(t, failure is None, failure, {}, (), 0.0, 0)  # noqa: E731
+    trial, batch, seen = 0, 0, []
+    while phase.model is None:
+        qualifying, pruning = phase.qualifying, phase.pruning
+        drafts = phase.ask(batch)
+        stage = "qualify" if qualifying else "chains"
+        specs = [
+            TrialSpec(trial + i, "acrobatics", stage, d.action, chain=d.chain)
+            for i, d in enumerate(drafts)
+        ]
+        chains = [json.loads(d.chain) for d in drafts]
+        if not qualifying:
+            seen += [(pruning, chain) for chain in chains]
+        fails = [None if qualifying else fail(chain) for chain in chains]
+        phase.tell(specs, [outcome(s.trial_id, f) for s, f in zip(specs, fails, strict=True)])
+        trial, batch = trial + len(specs), batch + 1
+    return phase, seen
+
+
+def _after(chain, i) -> str:
+    return f"fall:leg in recovery hop 1 after {chain[i]['skill']} #{i + 1}"
+
+
 def test_chains_drop_the_qualified_points_that_make_them_fail_then_measure_the_rest(
     c1, hop_flip_skill_run
 ):
     """The first half of the chains charges each failure to a link; a point charged with more
     than DROP_RATE of its chains is drawn no more, and the second half, drawn from the rest,
-    is the reliability. Outcomes are made up here (no simulation): one point fails every chain
-    it is in, another only the first, which is too few failures to trust its rate."""
-    from acrocur.phases.chains import DROP_AFTER, Chains
-    from acrocur.trial import TrialOutcome
+    is the reliability. One point fails every chain it is in, another only the first, which
+    is too few failures to trust its rate."""
+    from acrocur.phases.chains import DROP_AFTER
 
     acro, _ = _acrobatics_of(c1, hop_flip_skill_run)
-    n_candidates = len(Chains(acro, seed=(1, 4, 0), budget=10_000).candidates)
-    phase = Chains(acro, seed=(1, 4, 0), budget=n_candidates + 400)  # 200 chains a half
-    outcome = lambda t, failure: TrialOutcome(t, failure is None, failure, {}, (), 0.0, 0)  # noqa: E731
-    trial, batch = 0, 0
-    while phase.qualifying:  # every candidate qualifies
-        drafts = phase.ask(batch)
-        specs = [
-            TrialSpec(trial + i, "acrobatics", "qualify", d.action, chain=d.chain)
-            for i, d in enumerate(drafts)
-        ]
-        phase.tell(specs, [outcome(s.trial_id, None) for s in specs])
-        trial, batch = trial + len(specs), batch + 1
-    hop_flips = phase.qualified["hop-flip"]
+    hop_flips = sorted(
+        {link["trial_id"] for link in acro.candidates("hop-flip") if "trial_id" in link}
+    )
     assert len(hop_flips) >= 2
     bad, once = hop_flips[0], hop_flips[1]
-    once_failed = False
-    seen = []
-    while phase.model is None:
-        pruning = phase.pruning
-        drafts = phase.ask(batch)
-        specs, outs = [], []
-        for i, d in enumerate(drafts):
-            chain = json.loads(d.chain)
-            at = next(
-                (
-                    j
-                    for j, c in enumerate(chain)
-                    if c.get("trial_id") == bad and c["skill"] == "hop-flip"
-                ),
-                None,
-            )
-            failure = None if at is None else f"fall:leg in recovery hop 1 after hop-flip #{at + 1}"
-            once_at = next((j for j, c in enumerate(chain) if c.get("trial_id") == once), None)
-            if failure is None and once_at is not None and not once_failed:
-                failure = f"fall:leg in recovery hop 1 after hop-flip #{once_at + 1}"
-                once_failed = True
-            specs.append(TrialSpec(trial + i, "acrobatics", "chains", d.action, chain=d.chain))
-            outs.append(outcome(trial + i, failure))
-            seen.append((pruning, at is not None))
-        phase.tell(specs, outs)
-        trial, batch = trial + len(specs), batch + 1
-    assert once_failed and DROP_AFTER > 1
+    failed_once = []
+
+    def fail(chain):
+        at = [j for j, c in enumerate(chain) if c.get("trial_id") in (bad, once)]
+        for j in at:
+            if chain[j]["trial_id"] == bad or not failed_once:
+                if chain[j]["trial_id"] == once:
+                    failed_once.append(j)
+                return _after(chain, j)
+        return None
+
+    phase, seen = _chains_phase_run(acro, fail)
+    in_bad = [(pruning, any(c.get("trial_id") == bad for c in ch)) for pruning, ch in seen]
+    assert failed_once and DROP_AFTER > 1
     assert phase.dropped["hop-flip"] == [bad] and not phase.dropped["flip"]
-    assert sum(bad_in for pruning, bad_in in seen if pruning) >= DROP_AFTER
-    assert not any(bad_in for pruning, bad_in in seen if not pruning)  # drawn no more
+    assert sum(b for pruning, b in in_bad if pruning) >= DROP_AFTER
+    assert not any(b for pruning, b in in_bad if not pruning)  # drawn no more
     model = phase.model
     assert model.reliability >= 199 / 200 and model.validation["trials"] == 200
     assert model.validation["pruning"]["dropped"]["hop-flip"] == [bad]
-    assert bad not in model.qualified["hop-flip"]
-    assert sorted(model.qualified["hop-flip"] + [bad]) == sorted(hop_flips)
+    assert bad not in model.qualified["hop-flip"] and once in model.qualified["hop-flip"]
+    assert sorted(model.qualified["hop-flip"] + [bad]) == sorted(phase.qualified["hop-flip"])
+
+
+def test_chains_drop_a_pair_of_points_that_fails_one_after_the_other(c1, hop_flip_skill_run):
+    """A chain's first link starts where its point was learned, so what follows it is the same
+    every time: a pair of points can fail every time it opens a chain, the later point holding
+    elsewhere. The pair is charged as a point is, dropped, and not drawn again, a query's
+    chains neither; the later point is still drawn after other points."""
+    from acrocur.phases.chains import DROP_RATE
+
+    acro, _ = _acrobatics_of(c1, hop_flip_skill_run)
+    first, links = {}, {}
+
+    def count(chain):
+        for link in chain:
+            links[link.get("trial_id")] = links.get(link.get("trial_id"), 0) + 1
+        key = (chain[0].get("trial_id"), chain[1].get("trial_id"))
+        first[key] = first.get(key, 0) + 1
+        return None
+
+    _chains_phase_run(acro, count)
+    # the opening pair whose failures would be the smallest share of its later point's chains
+    pair = min(
+        (k for k, n in first.items() if None not in k and n >= 4),
+        key=lambda k: (first[k] / links[k[1]], k),
+    )
+    assert first[pair] / links[pair[1]] < DROP_RATE
+
+    def opens(chain) -> bool:
+        return (chain[0].get("trial_id"), chain[1].get("trial_id")) == pair
+
+    def follows(chain) -> bool:
+        pairs = zip(chain, chain[1:], strict=False)
+        return any((a.get("trial_id"), b.get("trial_id")) == pair for a, b in pairs)
+
+    phase, seen = _chains_phase_run(acro, lambda ch: _after(ch, 1) if opens(ch) else None)
+    assert phase.avoid == [pair] and not any(phase.dropped.values())
+    measured = [ch for pruning, ch in seen if not pruning]
+    assert any(opens(ch) for pruning, ch in seen if pruning)
+    assert not any(follows(ch) for ch in measured)
+    assert any(ch[i].get("trial_id") == pair[1] for ch in measured for i in range(1, len(ch)))
+    assert phase.model.reliability == 1.0
+    restored = skill_model.ChainReliability.from_dict(phase.model.to_dict())
+    assert restored.avoid == [pair]
+    rng = np.random.default_rng(0)
+    assert not any(
+        follows(acro.sample_chain(rng, qualified=restored.qualified, avoid=set(restored.avoid)))
+        for _ in range(200)
+    )
 
 
 def test_an_acrobatics_query_draws_the_points_its_chains_phase_qualified(

@@ -22,7 +22,11 @@ Two steps, each a phase name in the log:
   gives. A chain of 5 needs each link to hold about 98 % of the time, so a point is dropped
   at 5 % charged, after 2 failures: on C1 that takes the second half's chains from 77 % / 60 %
   (seed 1 / seed 2; 20 % after 5 failures) to 95 % / 92 % (docs/decisions.md, "Chains that
-  hold: drop at 5 %").
+  hold: drop at 5 %"). A pair of points, one after the other, is charged and dropped the same
+  way, and chains draw the later link again where its pair was dropped. A chain's first link
+  starts where its point was learned, so its landing, and what follows it, is the same every
+  time: on C1 (seed 1) one hop-flip point fell in all 20 chains that one hop-roll point opened
+  and it followed, and in 4 of its 701 other chains.
 
 Nothing is searched or fitted: each chained skill answers from its own model (paper: "each
 skill returns actions that already lie on reliable manifolds").
@@ -66,6 +70,8 @@ class Chains(Phase):
         self._prune_until = int((budget - len(links)) * PRUNE_SHARE)  # chain trials that prune
         self.dropped: dict[str, list[int]] = {name: [] for name in skill.chainable()}
         self._chained: dict[tuple[str, int], list[int]] = {}  # point -> [chains, charged]
+        self._paired: dict[tuple[int, int], list[int]] = {}  # (point, next) -> [chains, charged]
+        self.avoid: list[tuple[int, int]] = []  # the pairs dropped
         self.pruning_outcomes: list[tuple[int, bool, str | None]] = []
 
     @property
@@ -90,10 +96,10 @@ class Chains(Phase):
         n = min(BATCH, self.remaining)
         if self.pruning:  # a batch prunes or measures, not both
             n = min(n, self._prune_until - len(self.pruning_outcomes))
-        drawn = self.drawn()
+        drawn, avoid = self.drawn(), set(self.avoid)
         drafts = []
         for _ in range(n):
-            chain = self.skill.sample_chain(rng, qualified=drawn)
+            chain = self.skill.sample_chain(rng, qualified=drawn, avoid=avoid)
             first = Action.from_list(chain[0]["action"])
             drafts.append(Draft(first, chain=self.skill.chain_text(chain)))
         return drafts
@@ -126,7 +132,8 @@ class Chains(Phase):
         }
 
     def _charge(self, chain: list[dict], outcome: TrialOutcome) -> None:
-        """Counts a chain for each link it reached, and its failure against the link charged."""
+        """Counts a chain for each link it reached, and for each pair of links one after the
+        other, and its failure against the link charged and its pair with the link before."""
         charged = None if outcome.success else self.skill.charged_link(outcome.failure)
         reached = chain if charged is None else chain[: charged + 1]
         for i, link in enumerate(reached):
@@ -134,11 +141,17 @@ class Chains(Phase):
                 counts = self._chained.setdefault((link["skill"], link["trial_id"]), [0, 0])
                 counts[0] += 1
                 counts[1] += int(i == charged)
+            if i and "trial_id" in link and "trial_id" in reached[i - 1]:
+                pair = (reached[i - 1]["trial_id"], link["trial_id"])
+                counts = self._paired.setdefault(pair, [0, 0])
+                counts[0] += 1
+                counts[1] += int(i == charged)
 
     def _drop(self) -> None:
         """Drops the points charged with more than DROP_RATE of their chains, worst first, while
         a hop-flip or hop-roll point is left to chain (drawing all of them would chain every
-        point of the models, qualified or not)."""
+        point of the models, qualified or not); and the pairs of points charged so, which
+        chains then do not draw one after the other."""
         worst = sorted(
             (
                 (charged / n, skill, t)
@@ -153,6 +166,11 @@ class Chains(Phase):
             if skill != "flip" and sum(len(v) for k, v in left.items() if k != "flip") <= 1:
                 continue
             self.dropped[skill].append(t)
+        self.avoid += sorted(
+            pair
+            for pair, (n, charged) in self._paired.items()
+            if charged >= DROP_AFTER and charged > DROP_RATE * n and pair not in self.avoid
+        )
 
     def _conclude(self) -> None:
         n = len(self.outcomes)
@@ -180,8 +198,10 @@ class Chains(Phase):
                     "trials": len(self.pruning_outcomes),
                     "successes": sum(s for _, s, _ in self.pruning_outcomes),
                     "dropped": {k: sorted(v) for k, v in self.dropped.items()},
+                    "pairs_dropped": len(self.avoid),
                 },
             },
             trial_ids=[t for t, _, _ in self.pruning_outcomes + self.outcomes],
             qualified=drawn if any(drawn.values()) else None,
+            avoid=list(self.avoid),
         )

@@ -46,6 +46,9 @@ from acrocur.trial import TrialOutcome, TrialSpec
 
 CHAIN_LENGTH = 5  # skills per chain (spec §9: random chains of 5 skills)
 CHAINED = ("flip", "hop-flip", "hop-roll")
+# Draws of a link whose pair with the link before was dropped (phases/chains.py), before the
+# last draw is kept anyway: a model left with one point would otherwise draw for ever.
+REDRAWS = 20
 RAMP_HOPS = 3  # hops between one skill's recovery and the next one's hops at αv
 # hops the last may take to reach αv and land on its gait: at RAMP_RATE (0.05 m/s) a hop, from
 # a catch at 1.1 m/s to 0.5 m/s in 12 hops, from 3 m/s to 0.1 m/s in 58
@@ -105,12 +108,15 @@ class Acrobatics(Skill):
         rng: np.random.Generator,
         n: int = CHAIN_LENGTH,
         qualified: dict[str, list[int]] | None = None,
+        avoid: set[tuple[int, int]] = frozenset(),
     ) -> list[dict]:
         """A random chain of ``n`` skills from the bound models: [{skill, init, request,
         action}], parameters uniform in each model's verified range. With ``qualified`` (trial
         ids of the candidates that qualified, per skill), each request is answered by the
         nearest qualified point, and only skills with one are drawn; where no hop-flip or
-        hop-roll point qualified, every point."""
+        hop-roll point qualified, every point. A link whose point would follow the one before
+        as a pair in ``avoid`` (trial ids, the earlier first) is drawn again, up to
+        ``REDRAWS`` times."""
         usable = self.chainable()
         if qualified is not None and any(qualified.get(s) for s in usable if s != "flip"):
             usable = [s for s in usable if qualified.get(s)]
@@ -123,21 +129,14 @@ class Acrobatics(Skill):
             name: self._restricted(name, None if qualified is None else qualified[name])
             for name in usable
         }
-        chain = []
+        chain: list[dict] = []
         for i in range(n):
             pool = usable if i == 0 else later
-            name = pool[int(rng.integers(len(pool)))]
-            model = models[name]
-            values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in model.range.items()}
-            link = {
-                "skill": name,
-                "init": model.approach(values),  # the learned approach nearest the request
-                "request": values,
-                "action": model.answer(values).to_list(),
-            }
-            point = _point(model, values)
-            if point is not None:  # the trial whose action it is: SQL can ask which fail
-                link["trial_id"] = point
+            before = chain[-1].get("trial_id") if chain else None
+            for _ in range(REDRAWS):
+                link = _draw_link(rng, pool, models)
+                if (before, link.get("trial_id")) not in avoid:
+                    break
             chain.append(link)
         return chain
 
@@ -311,6 +310,24 @@ class _NearestAnchor:
 
     def answer(self, request: dict[str, float]) -> Action:
         return self.nearest(request).action
+
+
+def _draw_link(rng: np.random.Generator, pool: list[str], models: dict) -> dict:
+    """One chain link: a skill of ``pool``, its parameters uniform in its model's range, the
+    model's answer, and the trial id of the point answering (where one does)."""
+    name = pool[int(rng.integers(len(pool)))]
+    model = models[name]
+    values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in model.range.items()}
+    link = {
+        "skill": name,
+        "init": model.approach(values),  # the learned approach nearest the request
+        "request": values,
+        "action": model.answer(values).to_list(),
+    }
+    point = _point(model, values)
+    if point is not None:  # the trial whose action it is: SQL can ask which fail
+        link["trial_id"] = point
+    return link
 
 
 def _point(model, request: dict[str, float]) -> int | None:
