@@ -20,13 +20,14 @@ Two steps, each a phase name in the log:
   no more. The second half draws from the points left, and the share of its chains that
   succeed is the acrobatics model's reliability: what a chain drawn from the model's points
   gives. A chain of 5 needs each link to hold about 98 % of the time, so a point is dropped
-  at 5 % charged, after 2 failures: on C1 that takes the second half's chains from 77 % / 60 %
-  (seed 1 / seed 2; 20 % after 5 failures) to 95 % / 92 % (docs/decisions.md, "Chains that
-  hold: drop at 5 %"). A pair of points, one after the other, is charged and dropped the same
-  way, and chains draw the later link again where its pair was dropped. A chain's first link
-  starts where its point was learned, so its landing, and what follows it, is the same every
-  time: on C1 (seed 1) one hop-flip point fell in all 20 chains that one hop-roll point opened
-  and it followed, and in 4 of its 701 other chains.
+  at 5 % charged, after 2 failures. A pair of points, one after the other, is charged and
+  dropped the same way, and chains draw the later link again where its pair was dropped: a
+  chain's first link starts where its point was learned, so its landing, and what follows it,
+  is the same every time, and on C1 (seed 1) one hop-flip point fell in all 20 chains that one
+  hop-roll point opened and it followed, and in 4 of its 701 other chains. On C1 the second
+  half's chains succeed 97 % / 92 % (seed 1 / seed 2), where at 20 % after 5 failures and
+  with no pairs 77 % / 60 % did (docs/decisions.md, "Chains that hold: drop at 5 %, after 2
+  failures, and pairs too").
 
 Nothing is searched or fitted: each chained skill answers from its own model (paper: "each
 skill returns actions that already lie on reliable manifolds").
