@@ -180,7 +180,6 @@ class SettlingRecovery(Recovering):
     def __init__(self, model: RecoveryModel, transitions: Sequence[Action], target: float):
         super().__init__(model, transitions, target)
         self.held: float | None = None  # m/s: the gait held, once caught
-        self.off = math.inf  # LQR scales: the last landing's |e − e*| from the gait held
         self._last: np.ndarray | None = None  # the landing vector before, in LQR scales
         self.settled = False  # whether the last landing was on the gait held
 
@@ -197,10 +196,9 @@ class SettlingRecovery(Recovering):
             self.gait = library.nearest_state(state)
             self.held = library.speeds[self.gait]
         e = gaits.landing_vector(state) / gaits.STATE_SCALE
-        self.off = library.off(self.held, state)
         still = self._last is not None and float(np.linalg.norm(e - self._last)) <= STILL
         self._last = e
-        self.settled = self.off <= SETTLED or still
+        self.settled = library.off(self.held, state) <= SETTLED or still
         if self.settled:
             target = self.target if toward is None else toward
             self.held += max(-RAMP_RATE, min(RAMP_RATE, target - self.held))

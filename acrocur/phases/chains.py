@@ -139,14 +139,10 @@ class Chains(Phase):
         reached = chain if charged is None else chain[: charged + 1]
         for i, link in enumerate(reached):
             if "trial_id" in link:
-                counts = self._chained.setdefault((link["skill"], link["trial_id"]), [0, 0])
-                counts[0] += 1
-                counts[1] += int(i == charged)
+                _count(self._chained, (link["skill"], link["trial_id"]), i == charged)
             if i and "trial_id" in link and "trial_id" in reached[i - 1]:
                 pair = (reached[i - 1]["trial_id"], link["trial_id"])
-                counts = self._paired.setdefault(pair, [0, 0])
-                counts[0] += 1
-                counts[1] += int(i == charged)
+                _count(self._paired, pair, i == charged)
 
     def _drop(self) -> None:
         """Drops the points charged with more than DROP_RATE of their chains, worst first, while
@@ -157,7 +153,7 @@ class Chains(Phase):
             (
                 (charged / n, skill, t)
                 for (skill, t), (n, charged) in self._chained.items()
-                if charged >= DROP_AFTER and charged > DROP_RATE * n
+                if _charged_too_often(n, charged)
                 and t in self.qualified.get(skill, []) and t not in self.dropped[skill]
             ),
             reverse=True,
@@ -170,7 +166,7 @@ class Chains(Phase):
         self.avoid += sorted(
             pair
             for pair, (n, charged) in self._paired.items()
-            if charged >= DROP_AFTER and charged > DROP_RATE * n and pair not in self.avoid
+            if _charged_too_often(n, charged) and pair not in self.avoid
         )
 
     def _conclude(self) -> None:
@@ -206,3 +202,17 @@ class Chains(Phase):
             qualified=drawn if any(drawn.values()) else None,
             avoid=list(self.avoid),
         )
+
+
+def _count(table: dict, key, charged: bool) -> None:
+    """One more chain for ``key`` (a point or a pair of points) in ``table``, and one more
+    failure charged to it where ``charged``."""
+    counts = table.setdefault(key, [0, 0])
+    counts[0] += 1
+    counts[1] += int(charged)
+
+
+def _charged_too_often(chains: int, charged: int) -> bool:
+    """Whether a point or pair charged with ``charged`` of the ``chains`` it was in is dropped:
+    more than DROP_RATE of them, once DROP_AFTER failures are."""
+    return charged >= DROP_AFTER and charged > DROP_RATE * chains
