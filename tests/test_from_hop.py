@@ -26,9 +26,9 @@ from acrocur.phases.generalize_nearest import (
     BOX_TOLERANCE,
     CUTS,
     MIN_INSIDE,
+    _best_box,
     _inside,
     _judged,
-    _widest_box,
 )
 from acrocur.run_folder import RunError
 from acrocur.simulator import Simulator
@@ -188,11 +188,30 @@ def test_the_verified_box_is_the_widest_the_validation_supports():
     x = rng.uniform([0.5, 1.0, 1.4], [1.5, 3.0, 1.8], size=(600, 3))
     ok = x[:, 1] <= 2.0
     paper = {"speed": (0.5, 1.9), "length": (1.2, 2.3), "height": (1.5, 1.7)}
-    box = _widest_box(x, ok, ("speed", "length", "height"), paper, 0.9)
+    box = _best_box(x, ok, ("speed", "length", "height"), paper, 0.9)
     assert 1.7 < box["length"][1] <= 2.0 + 0.3
     assert box["speed"][1] - box["speed"][0] > 0.8  # the other parameters keep their width
     inside = ok[_inside(x, box, ("speed", "length", "height"))]
     assert inside.mean() >= 0.9
+
+
+def test_the_box_that_covers_most_of_the_papers_beats_a_wider_one_beside_it():
+    """Rolls succeed at every height where they are short of the paper's 0.5 m, and at low
+    heights only where they are long: the widest box (short rolls, every height) holds none of
+    the paper's lengths, so the box chosen spans every length at the low heights."""
+    rng = np.random.default_rng(0)
+    x = rng.uniform([-2.0, 1.2], [2.0, 1.5], size=(2000, 2))
+    ok = (x[:, 0] < 0.5) | (x[:, 1] <= 1.3)
+    paper = {"length": (0.5, 2.0), "height": (1.2, 1.5)}
+    box = _best_box(x, ok, ("length", "height"), paper, 0.9)
+    assert box["length"][1] > 1.9 and box["height"][1] < 1.35
+    inside = _inside(x, box, ("length", "height"))
+    assert ok[inside].mean() >= 0.9
+    # a wider box qualifies too, short rolls at every height, but holds none of the paper's
+    wide = {"length": (-2.0, 0.5), "height": (1.2, 1.5)}
+    assert ok[_inside(x, wide, ("length", "height"))].mean() >= 0.9
+    volume = lambda b: np.prod([(b[k][1] - b[k][0]) / np.ptp(paper[k]) for k in b])  # noqa: E731
+    assert volume(wide) > volume(box)
 
 
 def test_a_verified_box_judges_its_requests_within_a_tenth_of_its_own_width():
@@ -206,24 +225,28 @@ def test_a_verified_box_judges_its_requests_within_a_tenth_of_its_own_width():
     success = np.ones(len(x), dtype=bool)
     errors = np.zeros_like(x)
     errors[:, 2] = 0.03
-    box = _widest_box(x, success, params, paper, 0.9, errors=errors)
+    box = _best_box(x, success, params, paper, 0.9, errors=errors)
     assert box["height"][1] - box["height"][0] >= 0.3
     assert _judged(success, errors, box, params)[_inside(x, box, params)].mean() >= 0.9
     errors[:, 2] = 0.05
-    assert _widest_box(x, success, params, paper, 0.9, errors=errors) is None
+    assert _best_box(x, success, params, paper, 0.9, errors=errors) is None
 
 
-def _widest_box_by_loop(x, ok, params, paper, share, errors, min_inside):
-    """The box search written as the plain loop over every box: widest first, ties to the
-    earliest in product order."""
+def _best_box_by_loop(x, ok, params, paper, share, errors, min_inside):
+    """The box search written as the plain loop over every box: most of the paper's box first,
+    then widest, ties to the earliest in product order."""
     per_dim = []
     for i in range(len(params)):
         cuts = np.unique(np.quantile(x[:, i], np.linspace(0, 1, CUTS)))
         per_dim.append(list(itertools.combinations(cuts, 2)))
     units = [np.ptp(paper[k]) for k in params]
-    best, best_volume = None, -1.0
+    best, best_volume = None, (-1.0, -1.0)
     for combo in itertools.product(*per_dim):
+        overlap = 1.0
+        for k, u, (a, b) in zip(params, units, combo, strict=True):
+            overlap *= max(0.0, min(b, paper[k][1]) - max(a, paper[k][0])) / u
         volume = float(np.prod([(b - a) / u for u, (a, b) in zip(units, combo, strict=True)]))
+        volume = (overlap, volume)
         inside = np.logical_and.reduce(
             [(x[:, i] >= a) & (x[:, i] <= b) for i, (a, b) in enumerate(combo)]
         )
@@ -247,22 +270,22 @@ def test_a_verified_box_needs_the_points_to_bear_out_its_trials():
     many = rng.uniform([0.5, 1.2, 1.5], [1.9, 2.3, 1.7], size=(4000, 3))
     off = np.zeros_like(many)
     off[rng.random(len(many)) < 0.25, 1] = 1.0  # a metre off in length
-    verified = _widest_box(x, success, params, paper, 0.9, errors=errors, min_inside=40)
+    verified = _best_box(x, success, params, paper, 0.9, errors=errors, min_inside=40)
     assert verified is not None
     assert (
-        _widest_box(x, success, params, paper, 0.9, errors=errors, min_inside=40, also=(many, off))
+        _best_box(x, success, params, paper, 0.9, errors=errors, min_inside=40, also=(many, off))
         is None
     )
     on = np.zeros_like(many)
     assert (
-        _widest_box(x, success, params, paper, 0.9, errors=errors, min_inside=40, also=(many, on))
+        _best_box(x, success, params, paper, 0.9, errors=errors, min_inside=40, also=(many, on))
         == verified
     )
 
 
 def test_the_box_search_finds_what_a_loop_over_every_box_finds():
-    """The search judges boxes many at a time, widest first; it must give the loop's answer,
-    ties included (values on a coarse grid give boxes of equal volume), or none as it does."""
+    """The search judges boxes many at a time, best first; it must give the loop's answer, ties
+    included (values on a coarse grid give boxes of equal volume), or none as it does."""
     rng = np.random.default_rng(3)
     params = ("length", "height")
     paper = {"length": (1.2, 2.3), "height": (1.5, 1.7)}
@@ -274,8 +297,8 @@ def test_the_box_search_finds_what_a_loop_over_every_box_finds():
         ok = rng.random(len(x)) < rng.uniform(0.6, 1.0)
         errors = np.abs(rng.normal(0.0, rng.uniform(0.005, 0.1), size=x.shape))
         share, min_inside = float(rng.choice([0.5, 0.9])), int(rng.choice([20, 40]))
-        box = _widest_box(x, ok, params, paper, share, errors=errors, min_inside=min_inside)
-        assert box == _widest_box_by_loop(x, ok, params, paper, share, errors, min_inside)
+        box = _best_box(x, ok, params, paper, share, errors=errors, min_inside=min_inside)
+        assert box == _best_box_by_loop(x, ok, params, paper, share, errors, min_inside)
         answers.append(box is None)
     assert 0 < sum(answers) < len(answers)  # both kinds of answer were compared
     # A grid cut at eighths, failing along length 0.5: the widest boxes are the two of equal
@@ -284,8 +307,8 @@ def test_the_box_search_finds_what_a_loop_over_every_box_finds():
     x = np.array([(a, b) for a in g for b in g])
     ok, errors = x[:, 0] != 0.5, np.zeros_like(x)
     unit = {"length": (0.0, 1.0), "height": (0.0, 1.0)}
-    box = _widest_box(x, ok, params, unit, 1.0, errors=errors)
-    assert box == _widest_box_by_loop(x, ok, params, unit, 1.0, errors, MIN_INSIDE)
+    box = _best_box(x, ok, params, unit, 1.0, errors=errors)
+    assert box == _best_box_by_loop(x, ok, params, unit, 1.0, errors, MIN_INSIDE)
     assert box == {"length": (0.0, 0.375), "height": (0.0, 1.0)}
 
 
@@ -800,9 +823,9 @@ def test_a_verified_box_holds_forty_validation_requests_at_least():
     # the corner up to a box edge the search can cut at (a quantile of the requests)
     ok = (x <= np.quantile(x, 3 / 8, axis=0)).all(axis=1)
     assert 20 <= ok.sum() < MIN_VERIFIED
-    small = _widest_box(x, ok, params, paper, 0.9, min_inside=20)
+    small = _best_box(x, ok, params, paper, 0.9, min_inside=20)
     assert small is not None and ok[_inside(x, small, params)].mean() >= 0.9
-    assert _widest_box(x, ok, params, paper, 0.9, min_inside=MIN_VERIFIED) is None
+    assert _best_box(x, ok, params, paper, 0.9, min_inside=MIN_VERIFIED) is None
 
 
 def test_points_spread_thin_still_get_a_validation_box_where_they_are_dense(c1):

@@ -9,14 +9,15 @@
 2. **The box to verify**, from the points alone: of ``COVER_SAMPLES`` random requests over the
    box the points span, those whose nearest point lies within tolerance in the initial
    conditions and within ``BOX_TOLERANCE`` of the box's width in each task parameter are
-   covered; the widest box (by volume, in units of the paper's ranges, its edges at quantiles
-   of the requests covered within tolerance) in which at least ``COVERAGE`` of them are
-   covered is the one the validation trials ask in; where no box is that well covered, the
+   covered; the best box (:func:`_best_box`: the most of the paper's ranges, then the widest,
+   in units of the paper's ranges, its edges at quantiles of the requests covered within
+   tolerance) in which at least ``COVERAGE`` of them are covered is the one the validation
+   trials ask in; where no box is that well covered, the
    next share of ``COVERAGES`` that gives one. Before, edges were cut at quantiles of all
    the requests, and successes dense in a small part of a wide span (hop-roll on C1 with a
    600 N·m hip: a few far outliers) fell inside one cut: no box qualified, all 900 trials were
    asked over the whole span, 120 succeeded, and nothing was verified.
-3. **Densify** (the first ``DENSIFY_SHARE`` of the phase's budget), in the widest box the
+3. **Densify** (the first ``DENSIFY_SHARE`` of the phase's budget), in the best box the
    points cover ``DENSIFY_COVERAGE`` of (not ``COVERAGE``: its holes are what these trials are
    for): a request drawn in the box that no point covers within ``BOX_TOLERANCE`` of its width
    gets a small variation of its nearest point's action, from that point's initial
@@ -29,7 +30,7 @@
    1.32–1.59 m at 91 %, against 0.20–0.24 m/s, 1.22–2.02 m and 1.35–1.46 m with the whole
    budget validating; densifying the box three quarters covered, see docs/decisions.md.
 4. **Validate** (the rest of the budget; the paper spends none here, see docs/decisions.md):
-   uniform random requests inside that box. The verified box is the widest inside it in which at
+   uniform random requests inside that box. The verified box is the best inside it in which at
    least ``RELIABILITY`` of them succeeded within ``BOX_TOLERANCE`` of its own width in each
    task parameter (spec §9: "within 10 % of that range's width of the request"), and the
    reliability is that share of the requests in it. The points alone must bear it out too: of
@@ -65,7 +66,7 @@ RELIABILITY = 0.9  # the bar of spec §9
 BOX_TOLERANCE = 0.1  # a verified request's error, as a share of its box's width (spec §9)
 COVERAGE = 0.97  # share of a box's requests the points must cover for it to be validated
 COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, where none is met
-# The box densified is the widest the points cover this share of (then the lower COVERAGES):
+# The box densified is the best the points cover this share of (then the lower COVERAGES):
 # its holes are what the densifying trials fill. Measured by hand on C1 (docs/decisions.md,
 # "Densify the box three quarters covered"): with 0.6-0.8, seed 1's hop-flip box moved to the
 # same fast hops, with 0.85 it stayed at the slow ones; on seed 2, 0.6 and 0.7 gave a
@@ -74,9 +75,9 @@ DENSIFY_COVERAGE = 0.75
 DENSIFY_COVERAGES = (DENSIFY_COVERAGE, *(c for c in COVERAGES if c < DENSIFY_COVERAGE))
 COVER_SAMPLES = 4000
 CUTS = 9  # candidate box edges per parameter: quantiles of the requests
-BOXES_AT_ONCE = 256  # candidate boxes _widest_box judges in one array operation
+BOXES_AT_ONCE = 256  # candidate boxes _best_box judges in one array operation
 MIN_INSIDE = 20  # requests a box must hold to be judged
-# Validation trials a verified box must hold. Not 20: the widest of many candidate boxes is
+# Validation trials a verified box must hold. Not 20: the best of many candidate boxes is
 # picked, and one of 20 requests at 90 % is a weak claim. On C1 (seed 1) a hop-roll box
 # 0.01 m/s wide was verified on 20 requests at 95 %, and 6 of 10 random queries in it then hit.
 MIN_VERIFIED = 40
@@ -158,12 +159,12 @@ class GeneralizeNearest(Phase):
         shares: Sequence[float] = COVERAGES,
         within: dict[str, tuple[float, float]] | None = None,
     ) -> dict[str, tuple[float, float]]:
-        """The widest box in which the points cover the first share of ``shares`` that some
-        box meets, of random requests (no trials) over the points' span, or ``within`` that box:
-        a request is covered where its nearest point lies within the skill's tolerance in the
-        initial conditions (a query runs from the point's own) and within ``BOX_TOLERANCE`` of
-        the box's width in each task parameter, as the validation will judge it. The box spans
-        the box's parameters (a free one is not asked)."""
+        """The best box (:func:`_best_box`) in which the points cover the first share of
+        ``shares`` that some box meets, of random requests (no trials) over the points' span,
+        or ``within`` that box: a request is covered where its nearest point lies within the
+        skill's tolerance in the initial conditions (a query runs from the point's own) and
+        within ``BOX_TOLERANCE`` of the box's width in each task parameter, as the validation
+        will judge it. The box spans the box's parameters (a free one is not asked)."""
         params = self.box_params
         columns = [self.params.index(k) for k in params]
         x = self.model._x[:, columns]
@@ -185,7 +186,7 @@ class GeneralizeNearest(Phase):
         cuts_from = requests[covered]
         errors[:, init] = 0.0
         for share in shares:
-            box = _widest_box(
+            box = _best_box(
                 requests,
                 near_init,
                 params,
@@ -321,7 +322,7 @@ class GeneralizeNearest(Phase):
         predicted_errors = self._nearest_errors(predicted, nearest)
         init = [params.index(k) for k in self.skill.init_params]
         predicted_errors[:, init] = 0.0  # judged as the trials are, by the task parameters
-        box = _widest_box(
+        box = _best_box(
             x,
             success,
             params,
@@ -388,7 +389,7 @@ def _judged(success: np.ndarray, errors: np.ndarray, box: dict, params) -> np.nd
     return success & _within(errors, np.array([box[k][1] - box[k][0] for k in params]))
 
 
-def _widest_box(
+def _best_box(
     x: np.ndarray,
     ok: np.ndarray,
     params,
@@ -399,18 +400,23 @@ def _widest_box(
     min_inside: int = MIN_INSIDE,
     also: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, tuple[float, float]] | None:
-    """The widest box (volume in units of the paper's ranges), edges at quantiles of
-    ``cuts_from`` (default ``x``), in which at least ``share`` of the rows of ``x`` inside it
-    are ``ok``, of boxes holding ``min_inside`` rows at least; None if there is none. With
+    """The best box, edges at quantiles of ``cuts_from`` (default ``x``), in which at least
+    ``share`` of the rows of ``x`` inside it are ``ok``, of boxes holding ``min_inside`` rows
+    at least; None if there is none. Best is the most of the paper's box (the volume of the
+    overlap, in units of the paper's ranges; a parameter the paper gives no range counts its
+    width), then the widest (volume in those units). The paper's ranges are the bar a verified
+    range is measured against (spec §9), and a box need not be widest to cover more of them:
+    on C1 (seed 1) the widest hop-roll box held rolls from 0.46 m/s hops but none longer than
+    1.14 m, and one over 0.89–1.91 m/s reaches 1.65 m (docs/decisions.md). With
     ``errors`` (per row and parameter), a row counts as ok only where each error is within
     ``BOX_TOLERANCE`` of the candidate box's width. With ``also`` (rows, their errors), those
     rows inside a box must meet ``share`` too, judged by their errors alone, and the box must
-    hold one at least. Of boxes of equal volume, the first in the order of
+    hold one at least. Of boxes equal in both, the first in the order of
     ``itertools.product`` over each parameter's edge pairs."""
     if len(x) < min_inside:
         return None
     cuts_from = x if cuts_from is None else cuts_from
-    pairs, inside, judged, widths = [], [], [], []  # per parameter, per edge pair
+    pairs, inside, judged, widths, overlaps = [], [], [], [], []  # per parameter, per edge pair
     also_inside, also_judged = [], []
     for i, k in enumerate(params):
         cuts = np.unique(np.quantile(cuts_from[:, i], np.linspace(0, 1, CUTS)))
@@ -429,13 +435,19 @@ def _widest_box(
             also_judged.append(rows_in & (also[1][:, i] <= tol))
         unit = np.ptp(paper[k]) if k in paper else 1.0
         widths.append((ab[:, 1] - ab[:, 0]) / unit)
-    # Every combination of edge pairs, widest first: the first that qualifies is the answer
-    # (a stable sort keeps product order among equal volumes)
-    volume = widths[0]
-    for w in widths[1:]:
-        volume = np.multiply.outer(volume, w)
+        if k in paper:  # the part of the paper's range the edge pair spans
+            lo, hi = paper[k]
+            overlaps.append(np.clip(np.minimum(ab[:, 1], hi) - np.maximum(ab[:, 0], lo), 0, None))
+            overlaps[-1] /= unit
+        else:
+            overlaps.append(widths[-1])
+    # Every combination of edge pairs, most of the paper's box first, then widest: the first
+    # that qualifies is the answer (a stable sort keeps product order among equals)
+    volume, overlap = widths[0], overlaps[0]
+    for w, o in zip(widths[1:], overlaps[1:], strict=True):
+        volume, overlap = np.multiply.outer(volume, w), np.multiply.outer(overlap, o)
     shape = volume.shape
-    order = np.argsort(-volume.ravel(), kind="stable")
+    order = np.lexsort((-volume.ravel(), -overlap.ravel()))
     for block in range(0, len(order), BOXES_AT_ONCE):
         combos = np.unravel_index(order[block : block + BOXES_AT_ONCE], shape)
         mask = np.logical_and.reduce([inside[d][j] for d, j in enumerate(combos)])
