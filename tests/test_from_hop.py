@@ -240,21 +240,21 @@ def _best_box_by_loop(x, ok, params, paper, share, errors, min_inside):
         cuts = np.unique(np.quantile(x[:, i], np.linspace(0, 1, CUTS)))
         per_dim.append(list(itertools.combinations(cuts, 2)))
     units = [np.ptp(paper[k]) for k in params]
-    best, best_volume = None, (-1.0, -1.0)
+    best, best_rank = None, (-1.0, -1.0)
     for combo in itertools.product(*per_dim):
         overlap = 1.0
         for k, u, (a, b) in zip(params, units, combo, strict=True):
             overlap *= max(0.0, min(b, paper[k][1]) - max(a, paper[k][0])) / u
         volume = float(np.prod([(b - a) / u for u, (a, b) in zip(units, combo, strict=True)]))
-        volume = (overlap, volume)
+        rank = (overlap, volume)
         inside = np.logical_and.reduce(
             [(x[:, i] >= a) & (x[:, i] <= b) for i, (a, b) in enumerate(combo)]
         )
         width = np.array([b - a for a, b in combo])
         good = ok & (errors <= BOX_TOLERANCE * width + 1e-12).all(axis=1)
         n = inside.sum()
-        if volume > best_volume and n >= min_inside and good[inside].sum() >= share * n:
-            best, best_volume = combo, volume
+        if rank > best_rank and n >= min_inside and good[inside].sum() >= share * n:
+            best, best_rank = combo, rank
     return None if best is None else dict(zip(params, best, strict=True))
 
 

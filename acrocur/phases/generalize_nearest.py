@@ -12,8 +12,8 @@
    covered; the best box (:func:`_best_box`: the most of the paper's ranges, then the widest,
    in units of the paper's ranges, its edges at quantiles of the requests covered within
    tolerance) in which at least ``COVERAGE`` of them are covered is the one the validation
-   trials ask in; where no box is that well covered, the
-   next share of ``COVERAGES`` that gives one. Before, edges were cut at quantiles of all
+   trials ask in; where no box is that well covered, the next share of ``COVERAGES`` that
+   gives one. Before, edges were cut at quantiles of all
    the requests, and successes dense in a small part of a wide span (hop-roll on C1 with a
    600 N·m hip: a few far outliers) fell inside one cut: no box qualified, all 900 trials were
    asked over the whole span, 120 succeeded, and nothing was verified.
@@ -437,8 +437,8 @@ def _best_box(
         widths.append((ab[:, 1] - ab[:, 0]) / unit)
         if k in paper:  # the part of the paper's range the edge pair spans
             lo, hi = paper[k]
-            overlaps.append(np.clip(np.minimum(ab[:, 1], hi) - np.maximum(ab[:, 0], lo), 0, None))
-            overlaps[-1] /= unit
+            spanned = np.clip(np.minimum(ab[:, 1], hi) - np.maximum(ab[:, 0], lo), 0.0, None)
+            overlaps.append(spanned / unit)
         else:
             overlaps.append(widths[-1])
     # Every combination of edge pairs, most of the paper's box first, then widest: the first
