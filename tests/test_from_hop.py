@@ -182,7 +182,7 @@ def test_the_nearest_model_answers_a_stored_success_exactly_and_round_trips():
     assert again.to_dict() == m.to_dict()
 
 
-def test_the_verified_box_is_the_widest_the_validation_supports():
+def test_the_verified_box_is_the_best_the_validation_supports():
     """The box search over real-looking validation results: successes only where length ≤ 2."""
     rng = np.random.default_rng(0)
     x = rng.uniform([0.5, 1.0, 1.4], [1.5, 3.0, 1.8], size=(600, 3))

@@ -13,10 +13,10 @@
    in units of the paper's ranges, its edges at quantiles of the requests covered within
    tolerance) in which at least ``COVERAGE`` of them are covered is the one the validation
    trials ask in; where no box is that well covered, the next share of ``COVERAGES`` that
-   gives one. Before, edges were cut at quantiles of all
-   the requests, and successes dense in a small part of a wide span (hop-roll on C1 with a
-   600 N·m hip: a few far outliers) fell inside one cut: no box qualified, all 900 trials were
-   asked over the whole span, 120 succeeded, and nothing was verified.
+   gives one. Before, edges were cut at quantiles of all the requests, and successes dense in
+   a small part of a wide span (hop-roll on C1 with a 600 N·m hip: a few far outliers) fell
+   inside one cut: no box qualified, all 900 trials were asked over the whole span, 120
+   succeeded, and nothing was verified.
 3. **Densify** (the first ``DENSIFY_SHARE`` of the phase's budget), in the best box the
    points cover ``DENSIFY_COVERAGE`` of (not ``COVERAGE``: its holes are what these trials are
    for): a request drawn in the box that no point covers within ``BOX_TOLERANCE`` of its width
