@@ -4,8 +4,10 @@ One action is emitted per stage, at the start and at each landing; a ramp stage 
 its speed is reached. A skill's stage ends at its landing; the recovery hop after it then checks
 the turn (a flip or a roll turns the figure by one full turn, either way round) and hands the
 hops on to the skill's recovery (``recovery.py``: transition hops, then a gait's feedback) or,
-without a fitted one, to the rule's hop speed R(s). After the episode,
-:meth:`Sequence.result` says which stage failed and what each skill's motion achieved:
+without a fitted one, to the rule's hop speed R(s). A sequence that ends on recovery hops must
+end upright: its last landing with the leg within ``UPRIGHT`` of vertical (else ``fall:lean``).
+After the episode, :meth:`Sequence.failure` says which stage failed and
+:meth:`Sequence.skill_results` what each skill's motion achieved:
 
     length  αl = x_foot(landing) − x_foot(take-off)     (m; for a roll, from the foot at the
                                                           roll's start: its body touches down)
@@ -28,6 +30,14 @@ from acrocur.skill_model import ChainModel
 
 FULL_TURN_SLACK = 0.8  # rad: a flip or roll turns 2π ± this before it lands
 NO_FULL_TURN = "no full turn"
+# rad: the leg's greatest lean from vertical at the last recovery landing. A figure that lands
+# five recovery hops while it tips over slowly is falling, not hopping on: on C1 (seed 1) every
+# flip, hop-flip and hop-roll success that hopped on for 20 recovery hops leaned at most
+# 0.16 rad at the fifth (194 of 750 sampled), and of those leaning more than 0.2 rad none did
+# (0 of 458). Steady hops land within 0.04 rad (90 %). See docs/decisions.md, "Upright at the
+# end".
+UPRIGHT = 0.2
+LEANING = "fall:lean"
 
 
 @dataclass(frozen=True)
@@ -192,12 +202,18 @@ class Sequence:
 
     # --- reading the episode -----------------------------------------------------------------
     def failure(self, ep: Episode) -> str | None:
-        """None for a whole sequence; else why and where: "fall:leg in recovery hop 1"."""
+        """None for a whole sequence; else why and where: "fall:leg in recovery hop 1", or
+        "fall:lean in recovery hop 5" where the recovery hops all land but the last leaves the
+        figure leaning over (``UPRIGHT``)."""
         if self.turn_failed_at is not None:
             return f"{NO_FULL_TURN} in {self.stages[self.turn_failed_at].label}"
         if not ep.completed:
             k = min(len(ep.landings), len(self._emitted) - 1)
             return f"{ep.reason} in {self.stages[self._emitted[k]].label}"
+        last = self.stages[-1] if self.stages else None
+        if last is not None and last.kind == "recover" and ep.landings:
+            if abs(ep.landings[-1].state.folded_pitch) > UPRIGHT:
+                return f"{LEANING} in {last.label}"
         return None
 
     def skill_results(self, ep: Episode) -> list[SkillResult]:
