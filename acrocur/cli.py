@@ -275,9 +275,9 @@ def _emit_chain(answer: dict, as_json: bool) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
 def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_json):
     """Ask RUN's SKILL model for the action achieving the given parameters (hop: --speed;
-    flip: --length; hop-flip: --speed --length --height; hop-roll: --speed --length, its height
-    follows from its length (--height may be given, and is weighed, but is not verified);
-    acrobatics: --seed draws a random chain of 5 skills from the learned models).
+    flip: --length; hop-flip and hop-roll: --speed --length, their height follows from their
+    length (--height may be given, and is weighed, but is not verified); acrobatics: --seed
+    draws a random chain of 5 skills from the learned models).
 
     \b
     Example:

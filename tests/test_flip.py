@@ -12,9 +12,11 @@ from conftest import full_turns_before, learn_small
 from acrocur import curriculum, replay, skill_model
 from acrocur.experience_log import CONTEXTS, connect, model_text, read_batches
 from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.recovery import RECOVERY_HOPS
 from acrocur.simulator import Simulator
 from acrocur.skills import make_skill
 from acrocur.skills.flip import FULL_TURN_SLACK
+from acrocur.skills.sequence import LEANING, UPRIGHT
 from acrocur.trial import TrialSpec
 
 
@@ -101,6 +103,28 @@ def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_land
     model = skill_model.load(hop_flip_run, "flip")
     assert f"trial_id >= {first}" in model.query
     assert all(a.trial_id >= first for a in model.anchors)
+
+
+def test_a_flip_whose_recovery_hops_land_leaning_over_is_a_fall(hop_flip_run):
+    """Every flip trial that lands all its recovery hops succeeds exactly when the last landing
+    leaves the leg within UPRIGHT of vertical; the others fail as leaning, at recovery hop 5."""
+    con = connect(hop_flip_run)
+    try:
+        rows = con.execute(
+            "SELECT e.success, e.failure, l.pitch FROM experiences e "
+            "JOIN landings l ON l.trial_id = e.trial_id AND l.landing = e.landings "
+            "WHERE e.skill = 'flip' AND e.landings = 1 + ?",
+            [RECOVERY_HOPS],
+        ).fetchall()
+    finally:
+        con.close()
+    folded = [(ok, why, abs((p + math.pi) % (2 * math.pi) - math.pi)) for ok, why, p in rows]
+    upright = [lean for ok, _, lean in folded if ok]
+    leaning = [(why, lean) for ok, why, lean in folded if not ok]
+    assert upright and leaning  # the run's flips do both
+    assert max(upright) <= UPRIGHT
+    assert all(why == f"{LEANING} in recovery hop {RECOVERY_HOPS}" for why, _ in leaning)
+    assert min(lean for _, lean in leaning) > UPRIGHT
 
 
 def test_flip_trials_replay_bit_for_bit_with_their_stored_hop_model(hop_flip_run):

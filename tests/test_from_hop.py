@@ -139,7 +139,7 @@ def test_the_report_gives_hop_flip_its_phases_and_three_parameters(hop_flip_skil
     assert entry["range"] == (model.range or {})  # empty where no box reached the bar
 
 
-def test_a_hop_flip_query_answers_speed_length_and_height(hop_flip_skill_run):
+def test_a_hop_flip_query_answers_speed_and_length_and_weighs_a_height(hop_flip_skill_run):
     answer = learning.query(
         hop_flip_skill_run,
         "hop-flip",
@@ -154,8 +154,12 @@ def test_a_hop_flip_query_answers_speed_length_and_height(hop_flip_skill_run):
     point = model.nearest(answer["request"])
     assert answer["approach"] == {"speed": point.values[0]}
     assert answer["outcome"]["speed"] == point.values[0]
-    with pytest.raises(RunError, match="needs --height"):
-        learning.query(hop_flip_skill_run, "hop-flip", {"speed": 1.0, "length": 1.6})
+    # its height follows from its length: a query may leave it out, not the length
+    assert model.free == ("height",) and model.answers == ("speed", "length")
+    unweighed = learning.query(hop_flip_skill_run, "hop-flip", {"speed": 0.4, "length": 1.6})
+    assert unweighed["follows"] == ["height"]
+    with pytest.raises(RunError, match="needs --length"):
+        learning.query(hop_flip_skill_run, "hop-flip", {"speed": 1.0, "height": 1.6})
 
 
 def test_the_nearest_model_answers_a_stored_success_exactly_and_round_trips():

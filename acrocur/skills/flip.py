@@ -9,8 +9,9 @@ The task parameter is the flip's length, from the foot at take-off to the foot a
 
 A flip trial succeeds when the flight turns the figure by one full turn (|Δpitch| within
 ``FULL_TURN_SLACK`` of 2π, either way round), lands on the foot, and every recovery hop lands on
-the foot too; a failure names its stage (``fall:leg in recovery hop 1``, ``fall:body in the
-flip``, ``no full turn in the flip``). Its measures also give the flip's peak height αh (the
+the foot too, the last with the leg upright (``sequence.UPRIGHT``); a failure names its stage
+(``fall:leg in recovery hop 1``, ``fall:body in the flip``, ``no full turn in the flip``,
+``fall:lean in recovery hop 5``). Its measures also give the flip's peak height αh (the
 figure's highest point in the flight, m), the turn (rad), the recovery speed (m/s) and
 ``spread``, the standard deviation of the recovery hops' speeds (m/s): how calmly the figure
 hops on, the anchor cost the model's chain weighs, as hop's spread.

@@ -12,8 +12,9 @@ The initial-condition parameter is the hop speed αv (I), asked of the run's hop
 parameters are the skill's length αl and height αh (T, see ``skills/sequence.py``). A trial
 succeeds when every hop before lands on the foot, the skill turns the figure by one full turn
 and lands on the foot (a roll: with its body on the ground on the way), and every recovery hop
-lands too; a failure names its stage (``fall:body
-in the hop-flip``, ``no full turn in the hop-roll``, ``fall:leg in recovery hop 2``).
+lands too, the last with the leg upright (``sequence.UPRIGHT``); a failure names its stage
+(``fall:body in the hop-flip``, ``no full turn in the hop-roll``, ``fall:leg in recovery hop 2``,
+``fall:lean in recovery hop 5``).
 
 Measures: ``speed`` (the αv asked), ``approach_speed`` (the COM speed over hops 2–5, m/s: what
 the hops before reached), ``length``, ``height``, ``turn`` (rad), ``recovery_speed`` and

@@ -211,9 +211,9 @@ class Sequence:
             k = min(len(ep.landings), len(self._emitted) - 1)
             return f"{ep.reason} in {self.stages[self._emitted[k]].label}"
         last = self.stages[-1] if self.stages else None
-        if last is not None and last.kind == "recover" and ep.landings:
-            if abs(ep.landings[-1].state.folded_pitch) > UPRIGHT:
-                return f"{LEANING} in {last.label}"
+        leaning = bool(ep.landings) and abs(ep.landings[-1].state.folded_pitch) > UPRIGHT
+        if last is not None and last.kind == "recover" and leaning:
+            return f"{LEANING} in {last.label}"
         return None
 
     def skill_results(self, ep: Episode) -> list[SkillResult]:
