@@ -314,7 +314,7 @@ def query(
 
 def shown_params(request: dict[str, float], answer: dict[str, Any]) -> list[str]:
     """The parameters a query's outcome is shown in: those asked, then those that follow from
-    them (``answer["follows"]``: a hop-roll's height) and were not asked."""
+    them (``answer["follows"]``: a hop-flip's or hop-roll's height) and were not asked."""
     return [*request, *(k for k in answer.get("follows", ()) if k not in request)]
 
 

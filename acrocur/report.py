@@ -59,8 +59,8 @@ def build(run_dir: Path) -> dict[str, Any]:
         entry["validation_trials"] = model.validation.get("trials", 0)
         entry["anchors"] = len(getattr(model, "anchors", None) or getattr(model, "points", []))
         entry["status"] = "learned" if model.verified else "no reliable range"
-        # task parameters a request does not set (a hop-roll's height), and what they came to
-        # over the verified range
+        # task parameters a request does not set (a hop-flip's or hop-roll's height), and what
+        # they came to over the verified range
         follows = model.validation.get("follows") or {}
         if getattr(model, "free", ()):
             entry["follows"] = {k: follows.get(k) for k in model.free}

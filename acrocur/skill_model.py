@@ -200,7 +200,7 @@ class NearestModel:
     tolerance: dict[str, float] = field(default_factory=dict)
     init_params: tuple[str, ...] = ()  # those of ``params`` that are initial conditions
     # task parameters the model does not answer for: they follow from the others (a C1
-    # hop-roll's height from its length), so its verified box leaves them out
+    # hop-flip's or hop-roll's height from its length), so its verified box leaves them out
     free: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:

@@ -66,8 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     # In the paper's ranges a hop-flip's hop speed is judged too: a request at 1.5 m/s answered
     # by a point learned from a 0.2 m/s hop (the nearest where no faster one is) is run from
     # 0.2 m/s, which is not the skill the paper's range asks for.
-    # Otherwise the task parameters the model verified: a free one (a hop-roll's height
-    # follows its length) is not asked.
+    # Otherwise the task parameters the model verified: a free one (a hop-flip's or
+    # hop-roll's height follows its length) is not asked.
     judged = (
         (*skill.init_params, *skill.task_params)
         if args.paper

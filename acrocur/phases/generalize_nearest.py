@@ -41,9 +41,10 @@
    C1's hop-flip box of 0.07 m in height claimed 91 %, and 4 of 10 random queries in it came
    within 10 % of its width.
 
-A task parameter that follows from the others (``Skill.follows``: a hop-roll's height, which
-comes with its length) is left out of every box above, and out of the requests: the points keep
-it, and the model's validation says what it came to over the verified box (``follows``).
+A task parameter that follows from the others (``Skill.follows``: a hop-flip's or hop-roll's
+height, which comes with its length) is left out of every box above, and out of the requests:
+the points keep it, and the model's validation says what it came to over the verified box
+(``follows``).
 """
 
 from __future__ import annotations

@@ -31,7 +31,8 @@ class HopFlip(FromHop):
     # (bands of 0.2 m/s, seed 1), and a box whose height is judged within a tenth of its own
     # width was verified on neither seed (1,200 trials each, all 600 validation trials of seed 1
     # succeeding). With the height left to follow, the same points verified 1.06-1.30 m/s ×
-    # 1.41-1.89 m and 1.52-1.79 m/s × 1.79-2.29 m (docs/decisions.md, "Upright at the end").
+    # 1.41-1.89 m and 1.52-1.79 m/s × 1.79-2.29 m (docs/decisions.md, "A hop-flip's height
+    # follows its length too").
     follows = ("height",)
 
     @property
