@@ -30,11 +30,13 @@ from acrocur.phases.generalize_nearest import (
     _inside,
     _judged,
 )
+from acrocur.recovery import RECOVERY_HOPS
 from acrocur.run_folder import RunError
 from acrocur.simulator import Simulator
 from acrocur.skill_model import ChainReliability, NearestModel, Point
 from acrocur.skills import make_skill
 from acrocur.skills.from_hop import PRE_HOPS
+from acrocur.skills.sequence import LEANING
 from acrocur.trial import TrialSpec
 
 
@@ -111,6 +113,10 @@ def test_a_hop_flip_failure_names_its_stage_and_the_hops_before_come_first(hop_f
         elif where == "the hop-flip":
             # it fell in the flip, or landed without turning fully
             assert landings == PRE_HOPS + failure.startswith("no full turn")
+        elif failure.startswith(LEANING):
+            # every recovery hop landed, the last leaving the figure leaning over
+            assert where == f"recovery hop {RECOVERY_HOPS}"
+            assert landings == PRE_HOPS + 1 + RECOVERY_HOPS
         else:
             assert where.startswith("recovery hop ")
             assert landings == PRE_HOPS + int(where.split()[2])
@@ -604,15 +610,14 @@ def test_chains_drop_a_pair_of_points_that_fails_one_after_the_other(c1, hop_fli
 
     acro, _ = _acrobatics_of(c1, hop_flip_skill_run)
     first, links = {}, {}
-
-    def count(chain):
+    _, drawn = _chains_phase_run(acro, lambda chain: None)
+    for pruning, chain in drawn:
+        if not pruning:  # only the chains drawn while pruning can drop anything
+            continue
         for link in chain:
             links[link.get("trial_id")] = links.get(link.get("trial_id"), 0) + 1
         key = (chain[0].get("trial_id"), chain[1].get("trial_id"))
         first[key] = first.get(key, 0) + 1
-        return None
-
-    _chains_phase_run(acro, count)
     # the opening pair whose failures would be the smallest share of its later point's chains
     pair = min(
         (k for k, n in first.items() if None not in k and n >= 4),
@@ -851,7 +856,7 @@ def test_points_spread_thin_still_get_a_validation_box_where_they_are_dense(c1):
     box = phase.box
     assert box["length"][0] > -1.0 and box["length"][1] < 3.0  # not the span's −2…4 m
     assert box["speed"][0] < 1.4 and box["speed"][1] > 0.6  # it overlaps the block
-    assert box["height"][0] < 1.62 and box["height"][1] > 1.5
+    assert "height" not in box  # a hop-flip's height follows its length
 
 
 def test_the_box_densified_is_nearly_covered_and_the_one_validated_lies_inside_it(c1):
