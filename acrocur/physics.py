@@ -28,6 +28,11 @@ _BADQPOS, _BADQVEL, _BADQACC = (
 )
 
 
+def folded(angle: float) -> float:
+    """rad: ``angle`` folded to ±π."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
 @dataclass(frozen=True)
 class FigureState:
     """The figure at one instant, in world coordinates (m, m/s, rad, rad/s)."""
@@ -47,7 +52,7 @@ class FigureState:
     def folded_pitch(self) -> float:
         """rad: ``pitch`` folded to ±π. A flip lands a full turn on from where it took off, in
         the same pose as far as hopping on is concerned."""
-        return (self.pitch + math.pi) % (2 * math.pi) - math.pi
+        return folded(self.pitch)
 
 
 class Physics:

@@ -12,6 +12,7 @@ from conftest import full_turns_before, learn_small
 from acrocur import curriculum, replay, skill_model
 from acrocur.experience_log import CONTEXTS, connect, model_text, read_batches
 from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.physics import folded
 from acrocur.recovery import RECOVERY_HOPS
 from acrocur.simulator import Simulator
 from acrocur.skills import make_skill
@@ -118,9 +119,9 @@ def test_a_flip_whose_recovery_hops_land_leaning_over_is_a_fall(hop_flip_run):
         ).fetchall()
     finally:
         con.close()
-    folded = [(ok, why, abs((p + math.pi) % (2 * math.pi) - math.pi)) for ok, why, p in rows]
-    upright = [lean for ok, _, lean in folded if ok]
-    leaning = [(why, lean) for ok, why, lean in folded if not ok]
+    leans = [(ok, why, abs(folded(pitch))) for ok, why, pitch in rows]
+    upright = [lean for ok, _, lean in leans if ok]
+    leaning = [(why, lean) for ok, why, lean in leans if not ok]
     assert upright and leaning  # the run's flips do both
     assert max(upright) <= UPRIGHT
     assert all(why == f"{LEANING} in recovery hop {RECOVERY_HOPS}" for why, _ in leaning)

@@ -210,10 +210,9 @@ class Sequence:
         if not ep.completed:
             k = min(len(ep.landings), len(self._emitted) - 1)
             return f"{ep.reason} in {self.stages[self._emitted[k]].label}"
-        last = self.stages[-1] if self.stages else None
-        leaning = bool(ep.landings) and abs(ep.landings[-1].state.folded_pitch) > UPRIGHT
-        if last is not None and last.kind == "recover" and leaning:
-            return f"{LEANING} in {last.label}"
+        ends_recovering = bool(self.stages) and self.stages[-1].kind == "recover"
+        if ends_recovering and ep.landings and abs(ep.landings[-1].state.folded_pitch) > UPRIGHT:
+            return f"{LEANING} in {self.stages[-1].label}"
         return None
 
     def skill_results(self, ep: Episode) -> list[SkillResult]:
