@@ -17,7 +17,7 @@ from acrocur.recovery import RECOVERY_HOPS
 from acrocur.simulator import Simulator
 from acrocur.skills import make_skill
 from acrocur.skills.flip import FULL_TURN_SLACK
-from acrocur.skills.sequence import LEANING, UPRIGHT
+from acrocur.skills.sequence import LEANING, UPRIGHT, stood
 from acrocur.trial import TrialSpec
 
 
@@ -108,24 +108,51 @@ def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_land
 
 def test_a_flip_whose_recovery_hops_land_leaning_over_is_a_fall(hop_flip_run):
     """Every flip trial that lands all its recovery hops succeeds exactly when the last landing
-    leaves the leg within UPRIGHT of vertical; the others fail as leaning, at recovery hop 5."""
+    leaves the leg within UPRIGHT of vertical; the others fail as leaning, at recovery hop 5.
+    Each keeps that lean as its measure ``lean``, and only those trials have one."""
     con = connect(hop_flip_run)
     try:
         rows = con.execute(
-            "SELECT e.success, e.failure, l.pitch FROM experiences e "
+            "SELECT e.success, e.failure, l.pitch, e.measures['lean'] FROM experiences e "
             "JOIN landings l ON l.trial_id = e.trial_id AND l.landing = e.landings "
             "WHERE e.skill = 'flip' AND e.landings = 1 + ?",
             [RECOVERY_HOPS],
         ).fetchall()
+        (others,) = con.execute(
+            "SELECT count(*) FILTER (measures['lean'] IS NOT NULL) FROM experiences "
+            "WHERE skill = 'flip' AND landings < 1 + ?",
+            [RECOVERY_HOPS],
+        ).fetchone()
     finally:
         con.close()
-    leans = [(ok, why, abs(folded(pitch))) for ok, why, pitch in rows]
+    assert others == 0
+    assert all(measure == pytest.approx(abs(folded(pitch))) for _, _, pitch, measure in rows)
+    leans = [(ok, why, abs(folded(pitch))) for ok, why, pitch, _ in rows]
     upright = [lean for ok, _, lean in leans if ok]
     leaning = [(why, lean) for ok, why, lean in leans if not ok]
     assert upright and leaning  # the run's flips do both
     assert max(upright) <= UPRIGHT
     assert all(why == f"{LEANING} in recovery hop {RECOVERY_HOPS}" for why, _ in leaning)
     assert min(lean for _, lean in leaning) > UPRIGHT
+
+
+def test_the_searches_rank_a_lean_failure_by_how_far_it_leans(hop_flip_run):
+    """``stood``, the rank the searches give a failure: a flip that ends upright counts the
+    landings it stood; one that ends leaning counts less, the further it leans, and still more
+    than any that fell a landing sooner. The flips are the run's own, read back from the log."""
+    outcomes = [
+        out
+        for specs, outs in read_batches(hop_flip_run, with_landings=False).values()
+        for spec, out in zip(specs, outs, strict=True)
+        if spec.skill == "flip" and out.n_landings == 1 + RECOVERY_HOPS
+    ]
+    upright = [o for o in outcomes if o.success]
+    leaning = sorted((o for o in outcomes if not o.success), key=lambda o: o.achieved["lean"])
+    assert upright and len(leaning) > 1
+    assert all(stood(o) == 1 + RECOVERY_HOPS for o in upright)
+    ranks = [stood(o) for o in leaning]
+    assert all(RECOVERY_HOPS < r < 1 + RECOVERY_HOPS for r in ranks)
+    assert ranks == sorted(ranks, reverse=True) and ranks[0] > ranks[-1]
 
 
 def test_flip_trials_replay_bit_for_bit_with_their_stored_hop_model(hop_flip_run):

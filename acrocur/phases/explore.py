@@ -6,7 +6,7 @@ success of the phase is offered to it. Each batch is made of
 
 - **frontier emitters**, one per dimension and direction whose edge of the grid is not reached
   yet: a CMA-ES started at the elite on that frontier, maximising progress along its direction
-  over successes (failures ranked by how long they stood). An emitter that has not moved the
+  over successes (failures ranked by how long they stood, and how upright). An emitter that has not moved the
   frontier for ``PATIENCE`` generations restarts from the frontier's elite, so the search climbs
   outward step by step, a curriculum of targets. Where the skill has ladders, one frontier
   emitter a batch, in turn (below);
@@ -52,6 +52,7 @@ from acrocur.phases.ladder import POPSIZE as LADDER_POPSIZE
 from acrocur.phases.ladder import SIGMA as LADDER_SIGMA
 from acrocur.phases.ladder import Ladder
 from acrocur.skills.base import Skill
+from acrocur.skills.sequence import stood
 from acrocur.trial import TrialOutcome, TrialSpec
 
 BATCH = 32
@@ -102,8 +103,9 @@ class FrontierEmitter:
         self._asked = [np.asarray(x) for x in self.es.ask()]
         return self._asked
 
-    def tell(self, outcomes: Sequence[tuple[bool, float, float, int]]) -> None:
-        """``(success, value along d, quality, landings)`` for each asked point, in order."""
+    def tell(self, outcomes: Sequence[tuple[bool, float, float, float]]) -> None:
+        """``(success, value along d, quality, landings stood)`` for each asked point, in order
+        (``skills.sequence.stood``)."""
         scores, moved = [], False
         for ok, value, quality, landings in outcomes:
             if ok:
@@ -346,17 +348,17 @@ class Explore(Phase):
                         None if d is None else fill.distance(d, emitter.target, self.fill_tol)
                         for d in found
                     ],
-                    [o.n_landings for o in told],
+                    [stood(o) for o in told],
                 )
             elif emitter is not None:
                 emitter.tell([self._summary(o, emitter.d) for o in told])
             i += count
 
-    def _summary(self, out: TrialOutcome, d: int) -> tuple[bool, float, float, int]:
+    def _summary(self, out: TrialOutcome, d: int) -> tuple[bool, float, float, float]:
         descriptor = self.skill.descriptor(out) if out.success else None
         if descriptor is None:
-            return (False, 0.0, 0.0, out.n_landings)
-        return (True, descriptor[d], self.skill.quality(out), out.n_landings)
+            return (False, 0.0, 0.0, stood(out))
+        return (True, descriptor[d], self.skill.quality(out), stood(out))
 
     def _offer(self, spec: TrialSpec, out: TrialOutcome) -> None:
         descriptor = self.skill.descriptor(out)

@@ -90,9 +90,10 @@ class FillEmitter:
         self._asked = [np.asarray(x) for x in self.es.ask()]
         return self._asked
 
-    def tell(self, distances: Iterable[float | None], landings: Iterable[int]) -> bool:
+    def tell(self, distances: Iterable[float | None], landings: Iterable[float]) -> bool:
         """``distances``: each asked point's distance to the target's centre in tolerances
-        (None for a failure, ranked by the landings it stood). True when the cell is found."""
+        (None for a failure, ranked by the landings it stood, ``skills.sequence.stood``). True
+        when the cell is found."""
         scores, found = [], False
         for d, n in zip(distances, landings, strict=True):
             if d is None:

@@ -14,7 +14,9 @@ the foot too, the last with the leg upright (``sequence.UPRIGHT``); a failure na
 ``fall:lean in recovery hop 5``). Its measures also give the flip's peak height αh (the
 figure's highest point in the flight, m), the turn (rad), the recovery speed (m/s) and
 ``spread``, the standard deviation of the recovery hops' speeds (m/s): how calmly the figure
-hops on, the anchor cost the model's chain weighs, as hop's spread.
+hops on, the anchor cost the model's chain weighs, as hop's spread; and, where every recovery
+hop landed, ``lean``: how far the leg leans from vertical at the last (rad), which ranks a lean
+failure for the searches (``sequence.stood``).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
 from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, trial_outcome
-from acrocur.skills.sequence import FULL_TURN_SLACK, Sequence, Stage
+from acrocur.skills.sequence import FULL_TURN_SLACK, Sequence, Stage, stood
 from acrocur.trial import TrialOutcome, TrialSpec
 
 __all__ = ["FULL_TURN_SLACK", "Flip"]
@@ -93,18 +95,21 @@ class Flip(Skill):
                 achieved["spread"] = flip.spread
         else:
             achieved = {"turn": ep.end.pitch - start_pitch}
+        if (lean := seq.final_lean(ep)) is not None:
+            achieved["lean"] = lean
         failure = seq.failure(ep)
         return trial_outcome(spec, ep, achieved, failure)
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
-        # How far from a full turn, then how many recovery hops landed: a flip that lands but
-        # falls on hopping on is closer to a success than one that never turns.
+        # How far from a full turn, then how many recovery hops landed (and how upright the
+        # last, ``stood``): a flip that lands but falls on hopping on is closer to a success
+        # than one that never turns.
         error = min(math.pi, abs(abs(outcome.achieved.get("turn", 0.0)) - 2 * math.pi))
         if not outcome.n_landings:
             return 20.0 + error
         if "recovery_speed" not in outcome.achieved:
             return 10.0 + error
-        score = error - (outcome.n_landings - 1)
+        score = error - (stood(outcome) - 1)
         in_grid = outcome.success and self.descriptor(outcome) is not None
         return score - (10.0 if in_grid else 0.0)
 

@@ -18,7 +18,7 @@ lands too, the last with the leg upright (``sequence.UPRIGHT``); a failure names
 
 Measures: ``speed`` (the αv asked), ``approach_speed`` (the COM speed over hops 2–5, m/s: what
 the hops before reached), ``length``, ``height``, ``turn`` (rad), ``recovery_speed`` and
-``spread`` (m/s) as for the flip.
+``spread`` (m/s) and ``lean`` (rad) as for the flip.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from typing import ClassVar
 from acrocur.recovery import RECOVERY_HOPS
 from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, trial_outcome
-from acrocur.skills.sequence import Sequence, Stage
+from acrocur.skills.sequence import Sequence, Stage, stood
 from acrocur.trial import TrialOutcome, TrialSpec
 
 PRE_HOPS = 5  # hops at αv before the skill (spec §5)
@@ -112,13 +112,16 @@ class FromHop(Skill):
                 achieved["body_touched"] = float(r.body_touched)
             if r.full_turn:
                 achieved.update(recovery_speed=r.recovery_speed, spread=r.spread)
+        if (lean := seq.final_lean(ep)) is not None:
+            achieved["lean"] = lean
         failure = seq.failure(ep)
         if failure is None and self.body_contact and not r.body_touched:
             failure = f"{NO_ROLL} in the {self.name}"  # it flew over: a flip, not a roll
         return trial_outcome(spec, ep, achieved, failure)
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
-        # As the flip's: how far from a full turn, then how many recovery hops landed; a
+        # As the flip's: how far from a full turn, then how many recovery hops landed (and how
+        # upright the last, ``stood``); a
         # motion that goes backwards is no start for one that goes forwards.
         # The turn's error is not capped: on a ladder's new rung the action first thrown mostly
         # turns the figure barely at all (C1: 900 trials from 0.46-0.55 m/s hops turned less
@@ -134,7 +137,7 @@ class FromHop(Skill):
             backward += 3.0  # a roll that flew over is three landings short of one
         if "recovery_speed" not in a:
             return 10.0 + error + backward
-        score = error + backward - (landed - PRE_HOPS - 1)
+        score = error + backward - (stood(outcome) - PRE_HOPS - 1)
         in_grid = outcome.success and self.descriptor(outcome) is not None
         return score - (10.0 if in_grid else 0.0)
 

@@ -27,6 +27,7 @@ from acrocur.gaits import GaitLibrary
 from acrocur.recovery import RECOVERY_HOPS, Recovering, RecoveryModel, recovery_speed
 from acrocur.simulator import Episode, Simulator
 from acrocur.skill_model import ChainModel
+from acrocur.trial import TrialOutcome
 
 FULL_TURN_SLACK = 0.8  # rad: a flip or roll turns 2π ± this before it lands
 NO_FULL_TURN = "no full turn"
@@ -38,6 +39,16 @@ NO_FULL_TURN = "no full turn"
 # end".
 UPRIGHT = 0.2
 LEANING = "fall:lean"
+
+
+def stood(outcome: TrialOutcome) -> float:
+    """How near a trial came to success, in landings, for the searches to rank failures by:
+    the landings it stood, less a share of one for leaning past ``UPRIGHT`` at the end (its
+    measure ``lean``), so that a ``fall:lean`` leaning 0.4 rad ranks half a landing below one
+    that ends upright and above any that fell a landing sooner. Without the share every lean
+    failure ranked alike, and CMA-ES had nothing to follow toward an upright ending."""
+    over = max(0.0, outcome.achieved.get("lean", 0.0) - UPRIGHT)
+    return outcome.n_landings - over / (over + UPRIGHT)
 
 
 @dataclass(frozen=True)
@@ -210,10 +221,18 @@ class Sequence:
         if not ep.completed:
             k = min(len(ep.landings), len(self._emitted) - 1)
             return f"{ep.reason} in {self.stages[self._emitted[k]].label}"
-        ends_recovering = bool(self.stages) and self.stages[-1].kind == "recover"
-        if ends_recovering and ep.landings and abs(ep.landings[-1].state.folded_pitch) > UPRIGHT:
+        lean = self.final_lean(ep)
+        if lean is not None and lean > UPRIGHT:
             return f"{LEANING} in {self.stages[-1].label}"
         return None
+
+    def final_lean(self, ep: Episode) -> float | None:
+        """rad: how far the leg leans from vertical at the last landing, where the sequence
+        ends on recovery hops and every stage landed; else None."""
+        whole = ep.completed and self.turn_failed_at is None and bool(ep.landings)
+        if not (whole and self.stages and self.stages[-1].kind == "recover"):
+            return None
+        return abs(ep.landings[-1].state.folded_pitch)
 
     def skill_results(self, ep: Episode) -> list[SkillResult]:
         """One result per skill stage, in order."""
