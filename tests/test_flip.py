@@ -136,10 +136,12 @@ def test_a_flip_whose_recovery_hops_land_leaning_over_is_a_fall(hop_flip_run):
     assert min(lean for _, lean in leaning) > UPRIGHT
 
 
-def test_the_searches_rank_a_lean_failure_by_how_far_it_leans(hop_flip_run):
-    """``stood``, the rank the searches give a failure: a flip that ends upright counts the
-    landings it stood; one that ends leaning counts less, the further it leans, and still more
-    than any that fell a landing sooner. The flips are the run's own, read back from the log."""
+def test_the_hop_roll_ranks_a_lean_failure_by_how_far_it_leans(c1, hop_flip_run):
+    """``sequence.stood``, the rank the hop-roll's searches give a failure: a trial that ends
+    upright counts the landings it stood; one that ends leaning counts less, the further it
+    leans, and still more than any that fell a landing sooner. The other skills rank by the
+    landings alone. The trials are the run's flips, read back from the log (a run with rolls
+    takes ten times as long)."""
     outcomes = [
         out
         for specs, outs in read_batches(hop_flip_run, with_landings=False).values()
@@ -153,6 +155,9 @@ def test_the_searches_rank_a_lean_failure_by_how_far_it_leans(hop_flip_run):
     ranks = [stood(o) for o in leaning]
     assert all(RECOVERY_HOPS < r < 1 + RECOVERY_HOPS for r in ranks)
     assert ranks == sorted(ranks, reverse=True) and ranks[0] > ranks[-1]
+    roll, flip = make_skill("hop-roll", c1), make_skill("flip", c1)
+    assert [roll.stood(o) for o in leaning] == ranks
+    assert all(flip.stood(o) == o.n_landings for o in leaning)
 
 
 def test_flip_trials_replay_bit_for_bit_with_their_stored_hop_model(hop_flip_run):

@@ -6,7 +6,7 @@ success of the phase is offered to it. Each batch is made of
 
 - **frontier emitters**, one per dimension and direction whose edge of the grid is not reached
   yet: a CMA-ES started at the elite on that frontier, maximising progress along its direction
-  over successes (failures ranked by how long they stood, and how upright). An emitter that has not moved the
+  over successes (failures ranked by how long they stood, ``Skill.stood``). An emitter that has not moved the
   frontier for ``PATIENCE`` generations restarts from the frontier's elite, so the search climbs
   outward step by step, a curriculum of targets. Where the skill has ladders, one frontier
   emitter a batch, in turn (below);
@@ -52,7 +52,6 @@ from acrocur.phases.ladder import POPSIZE as LADDER_POPSIZE
 from acrocur.phases.ladder import SIGMA as LADDER_SIGMA
 from acrocur.phases.ladder import Ladder
 from acrocur.skills.base import Skill
-from acrocur.skills.sequence import stood
 from acrocur.trial import TrialOutcome, TrialSpec
 
 BATCH = 32
@@ -105,7 +104,7 @@ class FrontierEmitter:
 
     def tell(self, outcomes: Sequence[tuple[bool, float, float, float]]) -> None:
         """``(success, value along d, quality, landings stood)`` for each asked point, in order
-        (``skills.sequence.stood``)."""
+        (``Skill.stood``)."""
         scores, moved = [], False
         for ok, value, quality, landings in outcomes:
             if ok:
@@ -348,7 +347,7 @@ class Explore(Phase):
                         None if d is None else fill.distance(d, emitter.target, self.fill_tol)
                         for d in found
                     ],
-                    [stood(o) for o in told],
+                    [self.skill.stood(o) for o in told],
                 )
             elif emitter is not None:
                 emitter.tell([self._summary(o, emitter.d) for o in told])
@@ -357,8 +356,8 @@ class Explore(Phase):
     def _summary(self, out: TrialOutcome, d: int) -> tuple[bool, float, float, float]:
         descriptor = self.skill.descriptor(out) if out.success else None
         if descriptor is None:
-            return (False, 0.0, 0.0, stood(out))
-        return (True, descriptor[d], self.skill.quality(out), stood(out))
+            return (False, 0.0, 0.0, self.skill.stood(out))
+        return (True, descriptor[d], self.skill.quality(out), self.skill.stood(out))
 
     def _offer(self, spec: TrialSpec, out: TrialOutcome) -> None:
         descriptor = self.skill.descriptor(out)

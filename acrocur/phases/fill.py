@@ -92,7 +92,7 @@ class FillEmitter:
 
     def tell(self, distances: Iterable[float | None], landings: Iterable[float]) -> bool:
         """``distances``: each asked point's distance to the target's centre in tolerances
-        (None for a failure, ranked by the landings it stood, ``skills.sequence.stood``). True
+        (None for a failure, ranked by the landings it stood, ``Skill.stood``). True
         when the cell is found."""
         scores, found = [], False
         for d, n in zip(distances, landings, strict=True):

@@ -192,6 +192,11 @@ class Skill(ABC):
     def quality(self, outcome: TrialOutcome) -> float:
         """Higher is better, among successes in one explore cell."""
 
+    def stood(self, outcome: TrialOutcome) -> float:
+        """How near a failure came to a success, in landings, for the searches to rank failures
+        by (higher is nearer): here, the landings it stood."""
+        return float(outcome.n_landings)
+
 
 def trial_outcome(
     spec: TrialSpec, ep: Episode, achieved: dict[str, float], failure: str | None

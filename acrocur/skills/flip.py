@@ -15,8 +15,7 @@ the foot too, the last with the leg upright (``sequence.UPRIGHT``); a failure na
 figure's highest point in the flight, m), the turn (rad), the recovery speed (m/s) and
 ``spread``, the standard deviation of the recovery hops' speeds (m/s): how calmly the figure
 hops on, the anchor cost the model's chain weighs, as hop's spread; and, where every recovery
-hop landed, ``lean``: how far the leg leans from vertical at the last (rad), which ranks a lean
-failure for the searches (``sequence.stood``).
+hop landed, ``lean``: how far the leg leans from vertical at the last (rad).
 """
 
 from __future__ import annotations
@@ -27,7 +26,7 @@ from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
 from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, trial_outcome
-from acrocur.skills.sequence import FULL_TURN_SLACK, Sequence, Stage, stood
+from acrocur.skills.sequence import FULL_TURN_SLACK, Sequence, Stage
 from acrocur.trial import TrialOutcome, TrialSpec
 
 __all__ = ["FULL_TURN_SLACK", "Flip"]
@@ -101,15 +100,14 @@ class Flip(Skill):
         return trial_outcome(spec, ep, achieved, failure)
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
-        # How far from a full turn, then how many recovery hops landed (and how upright the
-        # last, ``stood``): a flip that lands but falls on hopping on is closer to a success
-        # than one that never turns.
+        # How far from a full turn, then how many recovery hops landed: a flip that lands but
+        # falls on hopping on is closer to a success than one that never turns.
         error = min(math.pi, abs(abs(outcome.achieved.get("turn", 0.0)) - 2 * math.pi))
         if not outcome.n_landings:
             return 20.0 + error
         if "recovery_speed" not in outcome.achieved:
             return 10.0 + error
-        score = error - (stood(outcome) - 1)
+        score = error - (self.stood(outcome) - 1)
         in_grid = outcome.success and self.descriptor(outcome) is not None
         return score - (10.0 if in_grid else 0.0)
 

@@ -29,7 +29,7 @@ from typing import ClassVar
 from acrocur.recovery import RECOVERY_HOPS
 from acrocur.simulator import Simulator
 from acrocur.skills.base import Skill, trial_outcome
-from acrocur.skills.sequence import Sequence, Stage, stood
+from acrocur.skills.sequence import Sequence, Stage
 from acrocur.trial import TrialOutcome, TrialSpec
 
 PRE_HOPS = 5  # hops at αv before the skill (spec §5)
@@ -120,8 +120,8 @@ class FromHop(Skill):
         return trial_outcome(spec, ep, achieved, failure)
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
-        # As the flip's: how far from a full turn, then how many recovery hops landed (and how
-        # upright the last, ``stood``); a
+        # As the flip's: how far from a full turn, then how many recovery hops landed (for a
+        # hop-roll, and how upright the last: ``stood``); a
         # motion that goes backwards is no start for one that goes forwards.
         # The turn's error is not capped: on a ladder's new rung the action first thrown mostly
         # turns the figure barely at all (C1: 900 trials from 0.46-0.55 m/s hops turned less
@@ -137,7 +137,7 @@ class FromHop(Skill):
             backward += 3.0  # a roll that flew over is three landings short of one
         if "recovery_speed" not in a:
             return 10.0 + error + backward
-        score = error + backward - (stood(outcome) - PRE_HOPS - 1)
+        score = error + backward - (self.stood(outcome) - PRE_HOPS - 1)
         in_grid = outcome.success and self.descriptor(outcome) is not None
         return score - (10.0 if in_grid else 0.0)
 

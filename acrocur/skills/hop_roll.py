@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
+from acrocur.skills import sequence
 from acrocur.skills.from_hop import FromHop
+from acrocur.trial import TrialOutcome
 
 
 class HopRoll(FromHop):
@@ -38,6 +40,12 @@ class HopRoll(FromHop):
     }
     tolerance = {"speed": 0.14, "length": 0.15, "height": 0.03}  # 10 % of the paper's ranges
     paper_range = {"speed": (0.5, 1.9), "length": (0.5, 2.0), "height": (1.2, 1.5)}
+
+    def stood(self, outcome: TrialOutcome) -> float:
+        # A roll that lands its recovery hops leaning ranks by how far it leans. Measured on C1,
+        # both seeds: the hop-roll's lengths reach 0.27 m further so; the flip and hop-flip
+        # lose more than they gain (docs/decisions.md, "Lean failures ranked by their lean").
+        return sequence.stood(outcome)
     explore_scale = 0.4
 
     @property

@@ -42,11 +42,11 @@ LEANING = "fall:lean"
 
 
 def stood(outcome: TrialOutcome) -> float:
-    """How near a trial came to success, in landings, for the searches to rank failures by:
-    the landings it stood, less a share of one for leaning past ``UPRIGHT`` at the end (its
-    measure ``lean``), so that a ``fall:lean`` leaning 0.4 rad ranks half a landing below one
-    that ends upright and above any that fell a landing sooner. Without the share every lean
-    failure ranked alike, and CMA-ES had nothing to follow toward an upright ending."""
+    """How near a trial came to success, in landings (``Skill.stood``, the hop-roll's): the
+    landings it stood, less a share of one for leaning past ``UPRIGHT`` at the end (its measure
+    ``lean``), so that a ``fall:lean`` leaning 0.4 rad ranks half a landing below one that ends
+    upright and above any that fell a landing sooner. Without the share every lean failure
+    ranks alike, and CMA-ES has nothing to follow toward an upright ending."""
     over = max(0.0, outcome.achieved.get("lean", 0.0) - UPRIGHT)
     return outcome.n_landings - over / (over + UPRIGHT)
 
