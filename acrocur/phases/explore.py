@@ -6,10 +6,10 @@ success of the phase is offered to it. Each batch is made of
 
 - **frontier emitters**, one per dimension and direction whose edge of the grid is not reached
   yet: a CMA-ES started at the elite on that frontier, maximising progress along its direction
-  over successes (failures ranked by how long they stood, ``Skill.stood``). An emitter that has not moved the
-  frontier for ``PATIENCE`` generations restarts from the frontier's elite, so the search climbs
-  outward step by step, a curriculum of targets. Where the skill has ladders, one frontier
-  emitter a batch, in turn (below);
+  over successes (failures ranked by how long they stood, ``Skill.stood``). An emitter that
+  has not moved the frontier for ``PATIENCE`` generations restarts from the frontier's elite,
+  so the search climbs outward step by step, a curriculum of targets. Where the skill has
+  ladders, one frontier emitter a batch, in turn (below);
 - **ladders**, one per initial-condition parameter and direction (a hop-flip's hop speed): an
   achieve search at a target one rung beyond the reached range (``phases/ladder.py``), the
   paper's "progressively higher velocities";

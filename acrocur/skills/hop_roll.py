@@ -40,12 +40,6 @@ class HopRoll(FromHop):
     }
     tolerance = {"speed": 0.14, "length": 0.15, "height": 0.03}  # 10 % of the paper's ranges
     paper_range = {"speed": (0.5, 1.9), "length": (0.5, 2.0), "height": (1.2, 1.5)}
-
-    def stood(self, outcome: TrialOutcome) -> float:
-        # A roll that lands its recovery hops leaning ranks by how far it leans. Measured on C1,
-        # both seeds: the hop-roll's lengths reach 0.27 m further so; the flip and hop-flip
-        # lose more than they gain (docs/decisions.md, "Lean failures ranked by their lean").
-        return sequence.stood(outcome)
     explore_scale = 0.4
 
     @property
@@ -78,3 +72,10 @@ class HopRoll(FromHop):
         # The seed was made from 1.0 m/s hops; where the run's hops do not reach it, the nearest.
         lo, hi = self.init_space()["speed"]
         return {"speed": min(hi, max(lo, 1.0))}
+
+    def stood(self, outcome: TrialOutcome) -> float:
+        # A roll that lands its recovery hops leaning ranks by how far it leans. Measured on C1:
+        # the longest verified rolls reach 0.29 and 0.24 m further so (seeds 1 and 2); ranked
+        # so, the flip and hop-flip lost more than they gained (docs/decisions.md, "Lean
+        # failures ranked by their lean").
+        return sequence.stood(outcome)
