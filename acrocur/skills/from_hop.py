@@ -121,8 +121,8 @@ class FromHop(Skill):
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
         # As the flip's: how far from a full turn, then how many recovery hops landed (for a
-        # hop-roll, and how upright the last: ``stood``); a
-        # motion that goes backwards is no start for one that goes forwards.
+        # hop-roll, and how upright the last: ``stood``); a motion that goes backwards is no
+        # start for one that goes forwards.
         # The turn's error is not capped: on a ladder's new rung the action first thrown mostly
         # turns the figure barely at all (C1: 900 trials from 0.46-0.55 m/s hops turned less
         # than 0.7 rad), and a cap at π made them all score alike, leaving CMA-ES nothing to
