@@ -51,10 +51,10 @@ RAMP_DWELL = 2  # hops at each gait of a ramp
 # moving (within STILL of the one before; a gait's LQR may hold a landing a little off its
 # fixed one for good). One gait of the library to the next is 1-6 LQR scales on C1, and a
 # landing that far off the gait held may never come back (docs/decisions.md, "Recovery").
-# Measured on C1, the acrobatics learned again on copies of seeds 1 / 2 (docs/decisions.md,
-# "A faster ramp"): 0.05 m/s a hop, 90 / 93 % of the chains' second half succeed; 0.1, 97 / 99 %
-# and the chains simulate 23 / 17 % less; 0.2, 0 / 99 %.
-RAMP_RATE = 0.1  # m/s a hop
+# Measured on C1, the acrobatics learned again on copies of seeds 1 / 2 / 3 (docs/decisions.md,
+# "A faster ramp, not kept"): 0.05 m/s a hop, 90 / 93 / 100 % of the chains' second half
+# succeed; 0.1, 97 / 99 / 0 %; 0.2, 0 / 99 % (seed 3 not run).
+RAMP_RATE = 0.05  # m/s a hop
 SETTLED = 1.0  # LQR scales
 STILL = 0.1  # LQR scales
 STATES = 300  # landing states drawn from the log at most

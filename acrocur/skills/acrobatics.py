@@ -50,9 +50,9 @@ CHAINED = ("flip", "hop-flip", "hop-roll")
 # last draw is kept anyway: a model left with one point would otherwise draw for ever.
 REDRAWS = 20
 RAMP_HOPS = 3  # hops between one skill's recovery and the next one's hops at αv
-# hops the last may take to reach αv and land on its gait: at RAMP_RATE (0.1 m/s) a hop, a
-# catch at 1.1 m/s comes to 0.5 m/s in 6 hops at least, one at 3 m/s to 0.1 m/s in 29, and each
-# step waits for a landing on its gait (2.6 hops a step over 40 of seed 1's chains on C1)
+# hops the last may take to reach αv and land on its gait: at RAMP_RATE (0.05 m/s) a hop, a
+# catch at 1.1 m/s comes to 0.5 m/s in 12 hops at least, one at 3 m/s to 0.1 m/s in 58, and
+# each step waits for a landing on its gait (1.8 hops a step over 40 of seed 1's chains on C1)
 RAMP_MOST = 60
 ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from their start
 # Hops on the gait at αv before a skill from a hop, beyond the PRE_HOPS it was learned with.
