@@ -230,16 +230,11 @@ class Curriculum:
         else:
             starts = list(found)
         explore = Explore(skill, seed=seed(1), budget=search_budget - achieve_used, starts=starts)
-        if refits:
+        if refits and starts:  # (with no success, achieve spent the search: no R to fit)
             # the first part with the R it had, then one fitted on its own landings for the rest
             until = int(explore.budget * skill.refits_recovery_at)
             self.drive(skill, explore, until=until, own_recovery=False)
-            # Fitted on every full-turn landing, to stand the trial's own recovery hops: it is
-            # to recover what the R before let fall (docs/decisions.md: "Flip", and "Hop-roll
-            # fits its own R").
-            landings = recovery_landings(self.run_dir, turned=skill.name)
-            if len(landings) >= recovery.MIN_FIT_LANDINGS:
-                self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)
+            self.fit_own_recovery(skill, index)
         self.drive(skill, explore)
         generalize = generalize_phase(
             skill, self.run_dir, seed=seed(2), budget=budget - achieve_used - explore.used
@@ -306,6 +301,16 @@ class Curriculum:
         )
         model.first_trial = self.next_trial
         skill_model.save(self.run_dir, model, name=path.stem)
+
+    def fit_own_recovery(self, skill: Skill, index: int) -> None:
+        """Fit ``skill``'s own R from its full-turn landings so far, where there are
+        ``recovery.MIN_FIT_LANDINGS`` of them. Fitted on every full-turn
+        landing, to stand the trial's own recovery hops: it is to recover what the R before let
+        fall (docs/decisions.md: "Flip", and "Hop-roll fits its own R"). Only the trials before
+        this point count, so a resumed run decides as the run it resumes did."""
+        landings = recovery_landings(self.run_dir, turned=skill.name, before=self.next_trial)
+        if len(landings) >= recovery.MIN_FIT_LANDINGS:
+            self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)
 
     def gait_library(self, hop: skill_model.ChainModel) -> gaits.GaitLibrary:
         """The gaits of the run's ``hop`` model with their feedback gains, built on first use."""
@@ -384,15 +389,16 @@ def trial_context(
         try:
             model = skill_model.load(run_dir, name)
         except skill_model.ModelError:
-            if name in skill.needs_any:
+            if name in skill.needs_any or name in skill.optional:
                 continue
             raise CurriculumError(
                 f"{skill.name} needs a learned {name} model in {run_dir}: learn {name} first "
                 f"(acrocur learn {run_dir} --skills {name},{skill.name})"
             ) from None
         if model.verified is None:
-            if name in skill.needs_any:
-                continue  # one of them is enough; a chain draw refuses where none has one
+            if name in skill.needs_any or name in skill.optional:
+                continue  # one of them is enough (or none: optional); a chain draw
+                # refuses where no hop-flip or hop-roll has one
             raise CurriculumError(f"{skill.name} needs {name}, whose model has no verified range")
         context.append((name, model_text(model.to_dict())))
     for name in skill.recovery_skills:
@@ -425,7 +431,9 @@ def fitted_recovery_path(run_dir: Path, skill: str) -> Path | None:
 SKILL_LANDING = {"flip": 1, "hop-flip": PRE_HOPS + 1, "hop-roll": PRE_HOPS + 1}
 
 
-def recovery_landings(run_dir: Path, turned: str | None = None) -> list[tuple[int, FigureState]]:
+def recovery_landings(
+    run_dir: Path, turned: str | None = None, before: int | None = None
+) -> list[tuple[int, FigureState]]:
     """Landing states the recovery is fitted from: where a successful flip, hop-flip or hop-roll
     of the search phases landed, ``recovery.STATES`` of them evenly over the log (by trial id):
     the landings the recovery before held for five hops, which this one is to hold for longer.
@@ -436,7 +444,7 @@ def recovery_landings(run_dir: Path, turned: str | None = None) -> list[tuple[in
 
     With ``turned`` (a skill's name), that skill's landings after a full turn instead, the
     failed recoveries too: a skill's own R (flip, hop-roll), fitted to recover what the R
-    before it did not."""
+    before it did not. With ``before``, only the trials with a smaller id."""
     which = " OR ".join(
         f"(e.skill = '{name}' AND l.landing = {k})" for name, k in SKILL_LANDING.items()
     )
@@ -449,7 +457,8 @@ def recovery_landings(run_dir: Path, turned: str | None = None) -> list[tuple[in
     query = (
         "SELECT e.trial_id, l.* FROM experiences e JOIN landings l USING (trial_id) "
         f"WHERE e.phase IN ('achieve', 'explore') AND {kept} AND ({which}) "
-        f"ORDER BY e.trial_id"
+        + ("" if before is None else f"AND e.trial_id < {int(before)} ")
+        + "ORDER BY e.trial_id"
     )
     con = connect(run_dir)
     try:

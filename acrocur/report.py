@@ -45,6 +45,9 @@ def build(run_dir: Path) -> dict[str, Any]:
                 "reliability": None,
                 "status": "not attempted" + (f": needs {', '.join(needs)}" if needs else ""),
             }
+    # in the curriculum's order, a skill not attempted among the rest (then any other rows)
+    order = {name: i for i, name in enumerate(doc["skills"])}
+    skills = dict(sorted(skills.items(), key=lambda item: order.get(item[0], len(order))))
     for name, entry in skills.items():
         entry["paper"] = paper_range(name)
         if not entry["total"]:
@@ -52,13 +55,16 @@ def build(run_dir: Path) -> dict[str, Any]:
         try:
             model = skill_model.load(run_dir, name)
         except skill_model.ModelError:
-            entry.update(range={}, reliability=None, status="no model yet")
+            # With no success there is nothing to fit: say so, rather than that a model may come
+            # (a body that cannot stand on its foot finds no hop at all).
+            status = "no model yet" if entry["successes"] else no_success(entry["total"])
+            entry.update(range={}, reliability=None, status=status)
             continue
         entry["range"] = model.range or {}
         entry["reliability"] = model.reliability
         entry["validation_trials"] = model.validation.get("trials", 0)
         entry["anchors"] = len(getattr(model, "anchors", None) or getattr(model, "points", []))
-        entry["status"] = "learned" if model.verified else "no reliable range"
+        entry["status"] = status_of(model)
         # task parameters a request does not set (a hop-flip's or hop-roll's height), and what
         # they came to over the verified range
         follows = model.validation.get("follows") or {}
@@ -129,6 +135,18 @@ def _verified(run_dir: Path, name: str) -> bool:
         return False
 
 
+def status_of(model: skill_model.Model) -> str:
+    """ "learned" where the model verified a range (acrobatics: an empty one, with its chains'
+    reliability), else "no reliable range"."""
+    return "learned" if model.verified is not None else "no reliable range"
+
+
+def no_success(trials: int) -> str:
+    """The status of a skill none of whose ``trials`` succeeded: "no success in 1333 trials:
+    nothing to learn from"."""
+    return f"no success in {trials} trials: nothing to learn from"
+
+
 def paper_range(name: str) -> dict[str, list[float]]:
     """The paper's range of each of skill ``name``'s parameters, in their units; {} for none."""
     return {k: list(v) for k, v in SKILLS[name].paper_range.items()} if name in SKILLS else {}
@@ -155,7 +173,7 @@ def format_table(doc: dict[str, Any]) -> str:
                 str(s["total"]),
                 str(s["successes"]),
                 phases,
-                range_text(s.get("range")) + follows_text(s.get("follows")),
+                range_text(s.get("range")) + follows_text(s.get("follows")) + _why_none(s),
                 range_text(s.get("paper")),
                 rel,
             )
@@ -174,6 +192,13 @@ def format_table(doc: dict[str, Any]) -> str:
         lines.append("versions: " + ", ".join(f"{k} {v[k]}" for k in run_folder.SHAPING if k in v))
     lines += [f"  later with other versions, {c}" for c in doc.get("versions_changed", [])]
     return "\n".join(lines)
+
+
+def _why_none(s: dict[str, Any]) -> str:
+    """The status, in brackets, after the range of a tried skill that has none: " (no success
+    in 1333 trials: nothing to learn from)"."""
+    status = s.get("status", "learned")
+    return f" ({status})" if s["total"] and not s.get("range") and status != "learned" else ""
 
 
 def follows_text(follows: dict[str, list[float] | None] | None) -> str:

@@ -942,12 +942,15 @@ def test_the_hops_before_a_hop_flip_are_hops_at_its_speed(hop_flip_skill_run):
 
 
 def test_acrobatics_runs_on_the_chained_skills_that_have_a_verified_range(c1):
-    """A hop-roll that verified no box leaves acrobatics its flips and hop-flips; with neither
+    """A hop-roll that verified no box leaves acrobatics its flips and hop-flips, a flip that
+    verified none its hop-flips and hop-rolls (on C5 its achieve found none); with neither
     hop-flip nor hop-roll verified there is nothing to chain."""
     acro = make_skill("acrobatics", c1)
     assert acro.lacking(lambda n: n != "hop-roll") == []
     assert acro.lacking(lambda n: n in ("hop", "flip")) == ["hop-flip", "hop-roll"]
-    assert acro.lacking(lambda n: n != "flip") == ["flip"]
+    assert acro.lacking(lambda n: n != "flip") == []
+    assert acro.lacking(lambda n: n in ("hop", "hop-roll")) == []
+    assert acro.lacking(lambda n: n in ("flip", "hop-roll")) == ["hop"]
     assert make_skill("hop-flip", c1).lacking(lambda n: n != "flip") == ["flip"]
 
 

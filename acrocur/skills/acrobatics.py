@@ -77,6 +77,7 @@ class Acrobatics(Skill):
     task_params = ()
     needs = ("hop", "flip", "hop-flip", "hop-roll")
     needs_any = ("hop-flip", "hop-roll")  # it chains those with a verified range
+    optional = ("flip",)  # a chain opens with a flip only where the run learned one
     carried = ("hop",)
     # each recovers with the R it was learned with (the flip: its own, fitted mid-explore)
     recovery_skills = ("flip", "hop-flip", "hop-roll")

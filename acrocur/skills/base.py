@@ -56,6 +56,9 @@ class Skill(ABC):
     # Those of ``needs`` of which one verified range is enough: the others, unverified, are
     # left out (acrobatics chains the skills that have one).
     needs_any: ClassVar[tuple[str, ...]] = ()
+    # Those of ``needs`` used where they have a verified range and left out where not (a body
+    # that learned no flip still chains its hop-rolls: acrobatics only opens a chain with one).
+    optional: ClassVar[tuple[str, ...]] = ()
     # Explore's steps in the unit cube, as a share of its defaults: a skill whose successes lie
     # on a thin manifold (a flip) needs smaller ones.
     explore_scale: ClassVar[float] = 1.0
@@ -108,9 +111,10 @@ class Skill(ABC):
     @classmethod
     def lacking(cls, verified) -> list[str]:
         """The needed skills whose missing verified range keeps this one from running, given
-        ``verified(name)``: every one of ``needs`` but ``needs_any``, and those too where none
-        of them has one."""
-        out = [n for n in cls.needs if n not in cls.needs_any and not verified(n)]
+        ``verified(name)``: every one of ``needs`` but ``needs_any`` and ``optional``, and
+        ``needs_any`` too where none of them has one."""
+        spare = (*cls.needs_any, *cls.optional)
+        out = [n for n in cls.needs if n not in spare and not verified(n)]
         if cls.needs_any and not any(verified(n) for n in cls.needs_any):
             out += list(cls.needs_any)
         return out

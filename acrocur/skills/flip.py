@@ -101,7 +101,10 @@ class Flip(Skill):
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
         # How far from a full turn, then how many recovery hops landed: a flip that lands but
-        # falls on hopping on is closer to a success than one that never turns.
+        # falls on hopping on is closer to a success than one that never turns. (Tried, not
+        # kept: the error capped at 2π, as a skill from a hop's is. C3's flip achieve, whose
+        # flips barely turn, then succeeded, but C1's took 305 and 833 trials on seeds 2 and
+        # 3, against 209 and 65: docs/morphologies.md.)
         error = min(math.pi, abs(abs(outcome.achieved.get("turn", 0.0)) - 2 * math.pi))
         if not outcome.n_landings:
             return 20.0 + error
