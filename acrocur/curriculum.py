@@ -227,10 +227,12 @@ class Curriculum:
             achieve = Achieve(skill, seed=seed(0), budget=search_budget)
             self.drive(skill, achieve, own_recovery=own)
             achieve_used, starts = achieve.used, list(achieve.successes)
+            if not starts:  # no success inside explore's grid: nothing to explore or fit
+                return None
         else:
             starts = list(found)
         explore = Explore(skill, seed=seed(1), budget=search_budget - achieve_used, starts=starts)
-        if refits and starts:  # (with no success, achieve spent the search: no R to fit)
+        if refits:
             # the first part with the R it had, then one fitted on its own landings for the rest
             until = int(explore.budget * skill.refits_recovery_at)
             self.drive(skill, explore, until=until, own_recovery=False)

@@ -25,6 +25,7 @@ def build(run_dir: Path) -> dict[str, Any]:
             "GROUP BY ALL ORDER BY min(trial_id)"
         ).fetchall()
         wall = _session_wall(con, doc.get("sessions", []))
+        in_grid = {name: _successes_in_grid(con, name) for name in {r[0] for r in rows}}
     finally:
         con.close()
     skills: dict[str, Any] = {}
@@ -56,8 +57,10 @@ def build(run_dir: Path) -> dict[str, Any]:
             model = skill_model.load(run_dir, name)
         except skill_model.ModelError:
             # With no success there is nothing to fit: say so, rather than that a model may come
-            # (a body that cannot stand on its foot finds no hop at all).
-            status = "no model yet" if entry["successes"] else no_success(entry["total"])
+            # (a body that cannot stand on its foot finds no hop at all). A success outside the
+            # grid explore searches (a roll backwards) is none to start from either.
+            found, outside = in_grid.get(name, 0), entry["successes"] - in_grid.get(name, 0)
+            status = "no model yet" if found else no_success(entry["total"], outside)
             entry.update(range={}, reliability=None, status=status)
             continue
         entry["range"] = model.range or {}
@@ -141,10 +144,27 @@ def status_of(model: skill_model.Model) -> str:
     return "learned" if model.verified is not None else "no reliable range"
 
 
-def no_success(trials: int) -> str:
-    """The status of a skill none of whose ``trials`` succeeded: "no success in 1333 trials:
-    nothing to learn from"."""
-    return f"no success in {trials} trials: nothing to learn from"
+def no_success(trials: int, outside: int = 0) -> str:
+    """The status of a skill none of whose ``trials`` succeeded inside explore's grid, where
+    ``outside`` did outside it: "no success in 1333 trials: nothing to learn from"."""
+    if not outside:
+        return f"no success in {trials} trials: nothing to learn from"
+    return (
+        f"no success inside the searched grid in {trials} trials ({outside} outside it): "
+        f"nothing to learn from"
+    )
+
+
+def _successes_in_grid(con, name: str) -> int:
+    """How many of skill ``name``'s successes lie inside its explore grid (all of them for a
+    skill without a grid, or one the log does not know)."""
+    grid = SKILLS[name].explore_grid if name in SKILLS else {}
+    inside = " AND ".join(f"{p} >= {lo} AND {p} < {hi}" for p, (lo, hi, _) in grid.items())
+    (n,) = con.execute(
+        f"SELECT count(*) FROM experiences WHERE skill = ? AND success AND ({inside or 'true'})",
+        [name],
+    ).fetchone()
+    return int(n)
 
 
 def paper_range(name: str) -> dict[str, list[float]]:

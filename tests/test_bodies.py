@@ -74,3 +74,12 @@ def test_a_model_is_learned_where_it_verified_a_range_even_an_empty_one():
     assert report.status_of(ChainReliability("acrobatics", ["hop-roll"], None)) != "learned"
     hop = ChainModel("hop", "speed", anchors=[], verified=None)
     assert report.status_of(hop) == "no reliable range"
+
+
+def test_a_success_outside_the_searched_grid_is_none_to_learn_from():
+    # the variant body's hop-roll found one success in 5,100 achieve trials: a roll 2.8 m
+    # backwards, outside explore's grid, which explore cannot start from
+    assert report.no_success(5100) == "no success in 5100 trials: nothing to learn from"
+    assert report.no_success(5100, 1) == (
+        "no success inside the searched grid in 5100 trials (1 outside it): nothing to learn from"
+    )
