@@ -306,10 +306,10 @@ class Curriculum:
 
     def fit_own_recovery(self, skill: Skill, index: int) -> None:
         """Fit ``skill``'s own R from its full-turn landings so far, where there are
-        ``recovery.MIN_FIT_LANDINGS`` of them. Fitted on every full-turn
-        landing, to stand the trial's own recovery hops: it is to recover what the R before let
-        fall (docs/decisions.md: "Flip", and "Hop-roll fits its own R"). Only the trials before
-        this point count, so a resumed run decides as the run it resumes did."""
+        ``recovery.MIN_FIT_LANDINGS`` of them, failed recoveries too, to stand the trial's own
+        recovery hops: it is to recover what the R before let fall (docs/decisions.md: "Flip",
+        and "Hop-roll fits its own R"). Only the trials before this point count, so a resumed
+        run decides as the run it resumes did."""
         landings = recovery_landings(self.run_dir, turned=skill.name, before=self.next_trial)
         if len(landings) >= recovery.MIN_FIT_LANDINGS:
             self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)

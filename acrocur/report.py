@@ -139,8 +139,8 @@ def _verified(run_dir: Path, name: str) -> bool:
 
 
 def status_of(model: skill_model.Model) -> str:
-    """ "learned" where the model verified a range (acrobatics: an empty one, with its chains'
-    reliability), else "no reliable range"."""
+    """A learned model's status: "learned" where it verified a range (acrobatics: an empty
+    one, with its chains' reliability), else "no reliable range"."""
     return "learned" if model.verified is not None else "no reliable range"
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -26,6 +27,9 @@ from acrocur import morphology, report
 from acrocur.skills import SKILLS
 
 BODIES = ("C1", "C2", "C3", "C4", "C5")
+# the acrocur beside this Python (a venv's), else the one on PATH
+_BESIDE = Path(sys.executable).with_name("acrocur")
+ACROCUR = str(_BESIDE) if _BESIDE.is_file() else (shutil.which("acrocur") or "acrocur")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,14 +52,18 @@ def main(argv: list[str] | None = None) -> int:
     docs = {}
     for body, name in zip(bodies, names, strict=True):
         run = args.out / name
-        cmd = [str(Path(sys.executable).with_name("acrocur")), "learn", str(run)]
+        cmd = [ACROCUR, "learn", str(run)]
         cmd += ["--morphology", body, "--seed", str(args.seed)]
         cmd += ["--trials", str(args.trials)] if args.trials else []
         cmd += ["--workers", str(args.workers)] if args.workers else []
         print(f"{name}: acrocur learn {run} (output in {run}.log)", file=sys.stderr, flush=True)
         t0 = time.monotonic()
         with open(f"{run}.log", "a") as log:
-            done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
+            try:
+                done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
+            except KeyboardInterrupt:  # acrocur learn got it too, and stops after its batch
+                print(f"{name}: stopped; the same command resumes the sweep", file=sys.stderr)
+                return 130
         took = time.monotonic() - t0
         if done.returncode:
             print(
