@@ -4,7 +4,8 @@ The seed is tried first, alone (a skill that starts from what an earlier one lea
 its candidates, a hop-flip every anchor of the flip). If it fails, CMA-ES (the ``cma`` package)
 searches the skill's genome (the action's unit cube, then any initial-condition parameters)
 around the best of them, minimising the skill's achieve score (for hop: fewer landings before the
-fall is worse), restarting wider around the seed when it stalls. The phase ends at the first
+fall is worse), restarting wider around the seed when it converges, and around the best trial so
+far when ``STALL`` generations have not bettered it (see below). The phase ends at the first
 success inside explore's grid (a hop backwards is no start for hops forward), or when its
 budget is spent.
 """
@@ -22,6 +23,15 @@ from acrocur.trial import TrialOutcome, TrialSpec
 
 SIGMA0 = 0.08  # initial step size, in unit-cube coordinates
 POPSIZE = 16
+# Generations without a better score than the phase's best, after which CMA-ES restarts at that
+# best trial with the first step size. A search can settle on a plateau that many samples reach
+# while its best trial, in a narrow region, lies behind it: on the variant body of
+# ../shared/acceptance/bodies (seed 5) the hop-roll's 15th generation held a roll that fell
+# only in its fourth recovery hop (score -2.6), yet the mean went on to one that turns the
+# figure 1.8 rad (14.5), where cma's own stop tests (its stagnation test: ~390 generations in 13
+# dimensions) left it for the 4,800 trials that followed. Restarted so, its first success came
+# after 1,457 trials.
+STALL = 20
 
 
 class Achieve(Phase):
@@ -36,6 +46,8 @@ class Achieve(Phase):
         self._es = None
         self._restarts = 0
         self._asked: list[np.ndarray] = []
+        self._best = (np.inf, self.start)  # (score, genome): the best trial so far
+        self._stalled = 0  # generations of the running search since it last bettered it
 
     @property
     def done(self) -> bool:
@@ -44,13 +56,19 @@ class Achieve(Phase):
     def ask(self, batch: int) -> list[Draft]:
         if self.used == 0:
             return [Draft(a, init=dict(i)) for a, i in self.candidates[: self.remaining]]
-        if self._es is None or self._es.stop():
+        if self._es is not None and self._stalled >= STALL:
+            # stalled on a plateau: search again, locally, around the best trial so far
+            self._es = cmaes.start(self._best[1], SIGMA0, POPSIZE, (*self.seed, self._restarts))
+            self._restarts += 1
+            self._stalled = 0
+        elif self._es is None or self._es.stop():
             # (re)start; each restart searches wider around the seed (IPOP-like)
             sigma = SIGMA0 * 2**self._restarts
             self._es = cmaes.start(
                 self.start, min(sigma, 0.3), POPSIZE, (*self.seed, self._restarts)
             )
             self._restarts += 1
+            self._stalled = 0
         n = min(POPSIZE, self.remaining)
         self._asked = list(self._es.ask())
         drafts = []
@@ -64,10 +82,14 @@ class Achieve(Phase):
             # a first success explore can start from: one inside its grid
             if out.success and self.skill.descriptor(out) is not None:
                 self.successes.append((spec, out))
+        scores = [self.skill.achieve_score(o) for o in outcomes]
+        best = min(range(len(scores)), key=lambda i: (scores[i], i))
+        bettered = scores[best] < self._best[0]
+        if bettered:
+            self._best = (scores[best], self.skill.to_genome(specs[best].action, specs[best].init))
         if self._es is None:
             # the candidates: CMA-ES starts from the best of them
-            scores = [self.skill.achieve_score(o) for o in outcomes]
-            best = min(range(len(scores)), key=lambda i: (scores[i], i))
-            self.start = self.skill.to_genome(specs[best].action, specs[best].init)
+            self.start = self._best[1]
         elif len(outcomes) == len(self._asked):
-            self._es.tell(self._asked, [self.skill.achieve_score(o) for o in outcomes])
+            self._es.tell(self._asked, scores)
+            self._stalled = 0 if bettered else self._stalled + 1
