@@ -49,7 +49,8 @@ def build(run_dir: Path) -> dict[str, Any]:
     # in the curriculum's order, a skill not attempted among the rest (then any other rows)
     order = {name: i for i, name in enumerate(doc["skills"])}
     skills = dict(sorted(skills.items(), key=lambda item: order.get(item[0], len(order))))
-    for name, entry in skills.items():
+    names = list(skills)
+    for i, (name, entry) in enumerate(skills.items()):
         entry["paper"] = paper_range(name)
         if not entry["total"]:
             continue
@@ -60,7 +61,14 @@ def build(run_dir: Path) -> dict[str, Any]:
             # (a body that cannot stand on its foot finds no hop at all). A success outside the
             # grid explore searches (a roll backwards) is none to start from either.
             found, outside = in_grid.get(name, 0), entry["successes"] - in_grid.get(name, 0)
-            status = "no model yet" if found else no_success(entry["total"], outside)
+            if not found:
+                status = no_success(entry["total"], outside)
+            elif any(skills[later]["total"] for later in names[i + 1 :]):
+                # the run went on past it: its successes gave no model (C5's flip: the 2 it
+                # found came before its own R, and its model answers from those after)
+                status = f"no model from its {entry['successes']} successes"
+            else:
+                status = "no model yet"
             entry.update(range={}, reliability=None, status=status)
             continue
         entry["range"] = model.range or {}

@@ -243,3 +243,21 @@ def test_a_flip_trial_is_drawn_and_rendered(hop_flip_run, tmp_path):
         frames = [f for f in reader]
     assert frames[0].shape[:2] == (VIDEO_SIZE[1], VIDEO_SIZE[0])
     assert abs(len(frames) - (int(sim_time * VIDEO_FPS) + 1)) <= 1
+
+
+def test_a_skill_with_successes_but_no_model_is_reported_as_such(hop_flip_run, tmp_path):
+    """Without its model file: hop, which the run went on past, says its successes gave none;
+    the flip, the run's last skill, that none is there yet."""
+    import shutil
+
+    from acrocur import report
+
+    run = shutil.copytree(hop_flip_run, tmp_path / "run")
+    for name in ("hop", "flip"):
+        skill_model.model_path(run, name).unlink()
+    skills = report.build(run)["skills"]
+    hop, flip = skills["hop"], skills["flip"]
+    assert hop["successes"] and flip["successes"]
+    assert hop["status"] == f"no model from its {hop['successes']} successes"
+    assert flip["status"] == "no model yet"
+    assert hop["range"] == {} and hop["reliability"] is None
