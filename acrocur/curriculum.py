@@ -225,6 +225,15 @@ class Curriculum:
             # Achieve may use the whole search budget: without a first success there is
             # nothing to explore. It stops at that success, mostly within a few dozen trials.
             achieve = Achieve(skill, seed=seed(0), budget=search_budget)
+            if refits:
+                # One still searching at that share of its budget fits its own R there, where
+                # enough of its trials turned fully, for the rest: the R it has was fitted on
+                # other skills' landings. On C5 (seed 5) 1,652 of the hop-roll's 5,100 achieve
+                # trials turned and landed and fell in their recovery hops; fitted so, its
+                # first success came after 2,561 trials.
+                until = int(search_budget * skill.refits_recovery_at)
+                self.drive(skill, achieve, until=until, own_recovery=False)
+                own = not achieve.done and self.fit_own_recovery(skill, index)
             self.drive(skill, achieve, own_recovery=own)
             achieve_used, starts = achieve.used, list(achieve.successes)
             if not starts:  # no success inside explore's grid: none to explore or generalize
@@ -237,7 +246,7 @@ class Curriculum:
         else:
             starts = list(found)
         explore = Explore(skill, seed=seed(1), budget=search_budget - achieve_used, starts=starts)
-        if refits:
+        if refits and not own:
             # the first part with the R it had, then one fitted on its own landings for the rest
             until = int(explore.budget * skill.refits_recovery_at)
             self.drive(skill, explore, until=until, own_recovery=False)
@@ -309,15 +318,18 @@ class Curriculum:
         model.first_trial = self.next_trial
         skill_model.save(self.run_dir, model, name=path.stem)
 
-    def fit_own_recovery(self, skill: Skill, index: int) -> None:
+    def fit_own_recovery(self, skill: Skill, index: int) -> bool:
         """Fit ``skill``'s own R from its full-turn landings so far, where there are
         ``recovery.MIN_FIT_LANDINGS`` of them, failed recoveries too, to stand the trial's own
         recovery hops: it is to recover what the R before let fall (docs/decisions.md: "Flip",
         and "Hop-roll fits its own R"). Only the trials before this point count, so a resumed
-        run decides as the run it resumes did."""
+        run decides as the run it resumes did. Whether there were enough: whether its trials
+        from here on recover with their own R (fitted now, or found on disk by a resume)."""
         landings = recovery_landings(self.run_dir, turned=skill.name, before=self.next_trial)
-        if len(landings) >= recovery.MIN_FIT_LANDINGS:
-            self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)
+        if len(landings) < recovery.MIN_FIT_LANDINGS:
+            return False
+        self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)
+        return True
 
     def gait_library(self, hop: skill_model.ChainModel) -> gaits.GaitLibrary:
         """The gaits of the run's ``hop`` model with their feedback gains, built on first use."""

@@ -236,3 +236,23 @@ def test_the_outcome_spread_runs_small_changes_of_logged_rolls_again(hop_roll_ru
     with pytest.raises(SystemExit):
         spread.main([str(hop_roll_run), "flip"])
     assert "one done from a hop" in capsys.readouterr().err
+
+
+def test_an_achieve_still_searching_a_share_in_fits_its_own_recovery_there(tmp_path, monkeypatch):
+    """With the share at 5 % the hop-roll's achieve (129 trials in the plan above) is still
+    searching when it comes: its own R is fitted there from its full-turn landings, the rest of
+    the achieve and the whole explore recover with it, and none is fitted again."""
+    from acrocur.skills.hop_roll import HopRoll
+
+    monkeypatch.setattr(HopRoll, "refits_recovery_at", 0.05)
+    run = learn_small(tmp_path / "early", **PLAN)
+    own_text, own = _recovery(run, own=True)
+    rolls = _rolls(run)
+    achieve = [s for s, _ in rolls if s.phase == "achieve"]
+    first = own.first_trial
+    assert achieve[0].trial_id < first <= achieve[-1].trial_id
+    for s, _ in rolls:
+        carried = dict(s.context)["recovery-hop-roll"]
+        assert (carried == own_text) == (s.trial_id >= first), s.trial_id
+    assert set(own.trial_ids) <= full_turns_before(rolls, first)
+    assert len(own.trial_ids) >= recovery.MIN_FIT_LANDINGS

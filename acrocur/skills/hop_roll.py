@@ -33,9 +33,11 @@ class HopRoll(FromHop):
     # ends of such a curve. So a request gives the hop speed and length.
     follows = ("height",)
     length_from_start = True
+    # Lengths to 6 m: C5's rolls (the short foot's, from hops of at most 0.74 m/s) land 3.3-5.4 m
+    # on (seed 5), C1's within 1.6 m.
     explore_grid = {
         "speed": (0.0, 3.0, 0.1),
-        "length": (0.0, 3.0, 0.1),
+        "length": (0.0, 6.0, 0.1),
         "height": (0.5, 3.0, 0.05),
     }
     tolerance = {"speed": 0.14, "length": 0.15, "height": 0.03}  # 10 % of the paper's ranges
