@@ -237,10 +237,11 @@ class Curriculum:
             self.drive(skill, achieve, own_recovery=own)
             achieve_used, starts = achieve.used, list(achieve.successes)
             if not starts:  # no success inside explore's grid: none to explore or generalize
-                if refits:
+                if refits and not own:
                     # Its own R is fitted all the same, where its trials turned and landed: the
-                    # next skill that fits one starts from it (C5's flip found none, and its
-                    # hop-roll found 1,026 successes with the R of those flips, 1 without).
+                    # next skill that fits one starts from it (measured before the mid-achieve
+                    # fit above: C5's flip found none, and its hop-roll found 1,026 successes
+                    # with the R of those flips, 1 without).
                     self.fit_own_recovery(skill, index)
                 return None
         else:

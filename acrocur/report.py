@@ -194,7 +194,6 @@ def format_table(doc: dict[str, Any]) -> str:
     rows = [("skill", "trials", "ok", "phases", "verified range", "paper", "reliability")]
     for name, s in doc["skills"].items():
         phases = " ".join(f"{k} {v}" for k, v in s["trials"].items()) or s.get("status", "")
-        rel = "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"
         rows.append(
             (
                 name,
@@ -203,23 +202,33 @@ def format_table(doc: dict[str, Any]) -> str:
                 phases,
                 range_text(s.get("range")) + follows_text(s.get("follows")) + _why_none(s),
                 range_text(s.get("paper")),
-                rel,
+                reliability_text(s),
             )
         )
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    right = {1, 2, 6}  # numbers align right
-    lines = [head]
-    for r in rows:
-        cells = [
-            c.rjust(w) if i in right else c.ljust(w)
-            for i, (c, w) in enumerate(zip(r, widths, strict=True))
-        ]
-        lines.append("  ".join(cells).rstrip())
+    lines = [head, *aligned(rows, right={1, 2, 6})]  # numbers align right
     v = doc.get("versions") or {}
     if v:
         lines.append("versions: " + ", ".join(f"{k} {v[k]}" for k in run_folder.SHAPING if k in v))
     lines += [f"  later with other versions, {c}" for c in doc.get("versions_changed", [])]
     return "\n".join(lines)
+
+
+def reliability_text(s: dict[str, Any]) -> str:
+    """A skill entry's reliability as a percentage ("98 %"), "-" where it has none."""
+    return "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"
+
+
+def aligned(rows: list[tuple[str, ...]], right: set[int]) -> list[str]:
+    """``rows`` as lines of columns as wide as their widest cell, two spaces apart; the columns
+    numbered in ``right`` aligned right."""
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return [
+        "  ".join(
+            c.rjust(w) if i in right else c.ljust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ).rstrip()
+        for r in rows
+    ]
 
 
 def _why_none(s: dict[str, Any]) -> str:

@@ -94,18 +94,10 @@ def table(docs: dict[str, dict]) -> str:
                 if s.get("range") or s.get("reliability") is not None
                 else s.get("status", "none")
             )
-            rel = "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"
+            rel = report.reliability_text(s)
             paper = report.range_text(s.get("paper")) if name == "C1" and s.get("paper") else ""
             rows.append((name, skill, verified, rel, str(s["total"]), str(s["successes"]), paper))
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    right = {3, 4, 5}
-    return "\n".join(
-        "  ".join(
-            c.rjust(w) if i in right else c.ljust(w)
-            for i, (c, w) in enumerate(zip(r, widths, strict=True))
-        ).rstrip()
-        for r in rows
-    )
+    return "\n".join(report.aligned(rows, right={3, 4, 5}))
 
 
 if __name__ == "__main__":
