@@ -19,6 +19,7 @@ from acrocur import learning
 from acrocur import model as model_mod
 from acrocur import morphology as morphology_mod
 from acrocur import report as report_mod
+from acrocur import terrain as terrain_mod
 from acrocur.action import ActionError
 from acrocur.atomic_file import WriteError
 from acrocur.curriculum import CurriculumError
@@ -235,14 +236,19 @@ def _check_picture_paths(*paths: Path | None) -> None:
             raise click.ClickException(f"{path}: folder {path.parent} does not exist")
 
 
-def _pictures(morph, motion, strobe: Path | None, video: Path | None, title: str, err: bool):
-    """Draw and render the motion; say where, on stderr when stdout carries JSON."""
+def _pictures(
+    morph, motion, strobe: Path | None, video: Path | None, title: str, err: bool, **panels
+):
+    """Draw and render the motion; say where, on stderr when stdout carries JSON. ``panels``:
+    a traversal's ``terrain``, and the strobe's ``windows`` and ``captions``."""
     from acrocur import render
 
+    terrain = panels.get("terrain")
     if strobe is not None:
-        click.echo(f"strobe picture: {render.strobe(strobe, morph, motion, title=title)}", err=err)
+        drawn = render.strobe(strobe, morph, motion, title=title, **panels)
+        click.echo(f"strobe picture: {drawn}", err=err)
     if video is not None:
-        click.echo(f"video: {render.video(video, morph, motion)}", err=err)
+        click.echo(f"video: {render.video(video, morph, motion, terrain=terrain)}", err=err)
 
 
 def _emit_chain(answer: dict, as_json: bool) -> None:
@@ -338,6 +344,104 @@ def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_j
         title = f"{skill} query ({asked}): {'success' if o['success'] else o['failure']}"
         title += f", achieved {got}" if got else ""
         _pictures(morph, motion[0], strobe, video, title, err=as_json)
+
+
+@cli.command(context_settings=CONTEXT)
+@run_argument
+@click.option(
+    "--terrain",
+    "terrain_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="A terrain file (TOML: docs/terrain.md).",
+)
+@click.option(
+    "--seed", type=click.IntRange(min=0), help="Draw a random terrain with this seed instead."
+)
+@click.option(
+    "--difficulty",
+    type=click.Choice(terrain_mod.DIFFICULTIES),
+    default="medium",
+    show_default=True,
+    help="How hard a drawn terrain is, sized to what RUN's jumps reach.",
+)
+@click.option(
+    "--write-terrain",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the terrain crossed to this TOML file.",
+)
+@_picture_options
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
+def traverse(run, terrain_file, seed, difficulty, write_terrain, strobe, video, as_json):
+    """Cross a terrain of gaps and obstacles with RUN's learned skills: at each landing the
+    planner looks at the ground ahead and picks the hop-flip or hop-roll whose rehearsed motion
+    lands on free ground and clears what is in between, or hops on. The traversal is logged as
+    a trial of skill 'traverse'.
+
+    \b
+    Example:
+      acrocur traverse runs/c1 --seed 3 --difficulty medium --json
+      acrocur traverse runs/c1 --terrain course.toml --strobe course.png --video course.mp4
+      acrocur sql runs/c1 "SELECT failure, count(*) FROM experiences
+        WHERE skill = 'traverse' GROUP BY 1"
+
+    The first traversal of a run rehearses its jumps (a few minutes) and keeps them in
+    RUN/traverse/.
+    """
+    from acrocur import traverse as traverse_mod
+
+    if (terrain_file is None) == (seed is None):
+        raise click.UsageError("give either --terrain FILE or --seed S (a random terrain)")
+    _check_picture_paths(strobe, video)
+    if write_terrain is not None and not write_terrain.parent.is_dir():
+        raise click.ClickException(f"{write_terrain}: folder {write_terrain.parent} does not exist")
+    try:
+        terrain = terrain_mod.load(terrain_file) if terrain_file is not None else None
+        shown: list[Progress] = []
+
+        def rehearsing(done: int, total: int) -> None:  # a run's first traversal: minutes
+            if not shown:
+                shown.append(Progress(total, stream=sys.stderr))
+            shown[0].total = total
+            shown[0]("traverse", "rehearsal", done, 0)
+
+        way = traverse_mod.runway(run, progress=rehearsing)
+        if shown:
+            shown[0].close()
+        if terrain is None:
+            terrain = terrain_mod.generate(seed, difficulty, way.reach())
+        result = traverse_mod.run(way, terrain, record=bool(strobe or video))
+    except terrain_mod.TerrainError as e:
+        raise click.ClickException(str(e)) from None
+    result.summary["trial_id"] = traverse_mod.log(run, result)
+    if write_terrain is not None:
+        write_terrain.write_text(terrain.to_toml())
+    s = result.summary
+    if as_json:
+        _emit_json(s)
+    else:
+        click.echo(
+            f"{terrain.name}: {len(terrain.gaps)} gaps, {len(terrain.obstacles)} obstacles, "
+            f"finish at {terrain.length:.2f} m; cruise {s['cruise_speed']:.2f} m/s"
+        )
+        for i, j in enumerate(s["skills"], start=1):
+            o = j["outcome"]
+            length = f", {o['length']:.2f} m long" if "length" in o else ""
+            click.echo(f"  {i}. {j['skill']} from {o['take_off']:.2f} m{length}")
+        verdict = "crossed" if s["success"] else f"FAILED: {s['reason']}"
+        click.echo(f"  {verdict}; {s['distance']:.2f} m, trial {s['trial_id']}")
+    if result.motion is not None:
+        title = f"{terrain.name}: {'crossed' if s['success'] else s['reason']}"
+        _pictures(
+            way.morph,
+            result.motion,
+            strobe,
+            video,
+            title,
+            err=as_json,
+            terrain=terrain,
+            windows=result.windows or None,
+            captions=result.captions or None,
+        )
 
 
 @cli.command(context_settings=CONTEXT)

@@ -37,6 +37,9 @@ from acrocur.run_folder import RUN_TOML
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
 EXPERIENCES, LANDINGS = "experiences", "landings"
+# The skill name of trials the curriculum does not make, which a resume does not replay:
+# traversals (traverse.py).
+UNLEARNED = "traverse"
 CONTEXTS = "contexts"  # RUN/contexts/DIGEST.json: the frozen models trials called on
 TASK_COLUMNS = ("speed", "length", "height")  # flat columns for the task parameters
 
@@ -384,6 +387,8 @@ def read_batches(
     contexts: dict[str | None, tuple[tuple[str, str], ...]] = {None: ()}
     for path in batch_files(run_dir, EXPERIENCES):
         skill = path.parent.name.split("=", 1)[1]
+        if skill == UNLEARNED:
+            continue  # traversals: no phase of the curriculum made them
         for r in _read_rows(path, EXPERIENCE_SCHEMA):
             digest = r["context"]
             if digest not in contexts:

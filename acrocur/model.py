@@ -22,6 +22,7 @@ from __future__ import annotations
 import mujoco
 
 from acrocur.morphology import Morphology
+from acrocur.terrain import PIT_DEPTH, Terrain
 
 DEFAULT_TIMESTEP = 0.0005  # s, the paper's
 
@@ -39,12 +40,16 @@ HISTORY = 128
 # Sites on the figure's extremities; the highest point is the highest site plus its radius.
 SITE_BODY_TOP, SITE_HIP, SITE_ANKLE, SITE_HEEL, SITE_TOE = "body_top", "hip", "ankle", "heel", "toe"
 
+TERRAIN = "terrain_"  # prefix of a terrain's geoms (_add_terrain)
 # The figure's geoms, each paired with the ground (_add_ground_pairs).
 FIGURE_GEOMS = (LEG, BODY, FOOT)
 
 
-def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujoco.MjSpec:
-    """The MJCF of a body standing at the origin, with its foot's sole at z = 0."""
+def build_spec(
+    morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP, terrain: Terrain | None = None
+) -> mujoco.MjSpec:
+    """The MJCF of a body standing at the origin, with its foot's sole at z = 0; on flat ground,
+    or on ``terrain`` (:func:`_add_terrain`)."""
     spec = mujoco.MjSpec()
     spec.modelname = f"acrocur_{morph.name}"
     spec.option.timestep = timestep
@@ -122,6 +127,8 @@ def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujo
     foot_b.add_site(name=SITE_TOE, pos=[foot.offset + half, 0, z], size=[foot.radius, 0, 0])
 
     _add_ground_pairs(spec, morph)
+    if terrain is not None:
+        _add_terrain(spec, morph, terrain)
     _add_pd_actuators(spec)
     _add_contact_sensors(spec)
     _add_state_sensors(spec, [ROOT_X, ROOT_Z, ROOT_ROT, HIP] + ([ANKLE] if morph.ankle else []))
@@ -134,8 +141,10 @@ def build_spec(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujo
     return spec
 
 
-def compile_model(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> mujoco.MjModel:
-    return build_spec(morph, timestep=timestep).compile()
+def compile_model(
+    morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP, terrain: Terrain | None = None
+) -> mujoco.MjModel:
+    return build_spec(morph, timestep=timestep, terrain=terrain).compile()
 
 
 def to_xml(morph: Morphology, *, timestep: float = DEFAULT_TIMESTEP) -> str:
@@ -176,15 +185,56 @@ def _add_ground_pairs(spec: mujoco.MjSpec, morph: Morphology) -> None:
 
     Explicit pairs instead of contype/conaffinity bits: with no geom left for it, MuJoCo's broad
     phase (a sort and a filter of every geom pair, 0.3 µs of a 4.5 µs step here) does not run."""
-    f = morph.contact.friction
     for geom in FIGURE_GEOMS:
-        spec.add_pair(
-            name=f"{GROUND}_{geom}",
-            geomname1=GROUND,
-            geomname2=geom,
-            condim=3,
-            friction=[f, f, 0.005, 0.0001, 0.0001],  # slide twice, spin, roll twice
+        _pair(spec, GROUND, geom, morph.contact.friction)
+
+
+def _pair(spec: mujoco.MjSpec, world_geom: str, geom: str, friction: float) -> None:
+    spec.add_pair(
+        name=f"{world_geom}_{geom}",
+        geomname1=world_geom,
+        geomname2=geom,
+        condim=3,
+        friction=[friction, friction, 0.005, 0.0001, 0.0001],  # slide twice, spin, roll twice
+    )
+
+
+def _add_terrain(spec: mujoco.MjSpec, morph: Morphology, terrain: Terrain) -> None:
+    """A terrain's obstacles, boxes on the ground paired with the figure's geoms as the ground
+    is (the contact sensors, anything of the world, see them); and its gaps, drawn only.
+
+    The ground stays the plane every skill was learned on. A gap is a dark pit ``PIT_DEPTH``
+    deep in pictures, and the traversal fails a landing with any of its foot over one
+    (``traverse.py``). Carved out of the ground (boxes with the gaps between), a terrain's
+    ground would differ from the one its jumps were rehearsed on by where its boxes end, and
+    the cruise hops with it: on C1 by 4e-4 in the state after 47 hops, enough for a hop-flip
+    that succeeded from the rehearsed take-off to fall from the traversal's (docs/decisions.md,
+    "Terrain traversal")."""
+    f = morph.contact.friction
+    for i, g in enumerate(terrain.gaps):
+        spec.worldbody.add_geom(
+            name=f"{TERRAIN}gap_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=[g.start + g.width / 2, 0, -PIT_DEPTH / 2 + 0.001],
+            size=[g.width / 2, 0.5, PIT_DEPTH / 2],
+            contype=0,
+            conaffinity=0,
+            rgba=[0.12, 0.12, 0.14, 1],
         )
+    for i, o in enumerate(terrain.obstacles):
+        name = f"{TERRAIN}obstacle_{i}"
+        spec.worldbody.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=[o.start + o.width / 2, 0, o.height / 2],
+            size=[o.width / 2, 0.5, o.height / 2],
+            friction=[f, 0.005, 0.0001],
+            contype=0,  # collides through its pairs only
+            conaffinity=0,
+            rgba=[0.55, 0.42, 0.32, 1],
+        )
+        for geom in FIGURE_GEOMS:
+            _pair(spec, name, geom, f)
 
 
 def _add_pd_actuators(spec: mujoco.MjSpec) -> None:

@@ -83,6 +83,12 @@ def replay(
         spec, stored, row = experience_log.read_trial(run_dir, trial_id)
     except KeyError:
         raise RunError(f"{run_dir} has no trial {trial_id}") from None
+    if spec.skill == experience_log.UNLEARNED:
+        raise RunError(
+            f"trial {trial_id} is a traversal, which replay does not re-run: cross its terrain "
+            f"again (acrocur traverse {run_dir} --terrain FILE, the terrain in its chain column) "
+            f"for the same traversal"
+        )
     morph = _body(doc, body=body, stored_body=stored_body)
     if morph.digest != row["morphology_digest"]:
         difference = (

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from acrocur import run_folder, skill_model
-from acrocur.experience_log import connect
+from acrocur.experience_log import UNLEARNED, connect
 from acrocur.skills import SKILLS
 
 
@@ -16,14 +16,21 @@ def build(run_dir: Path) -> dict[str, Any]:
     doc = run_folder.read(run_dir)
     con = connect(run_dir)
     try:
+        # the curriculum's trials; traversals are the planner's, counted apart
         total, sim_time, first, last = con.execute(
             "SELECT count(*), coalesce(sum(sim_time), 0), min(created_at), max(created_at) "
-            "FROM experiences"
+            "FROM experiences WHERE skill != ?",
+            [UNLEARNED],
         ).fetchone()
         rows = con.execute(
-            "SELECT skill, phase, count(*), sum(success::int) FROM experiences "
-            "GROUP BY ALL ORDER BY min(trial_id)"
+            "SELECT skill, phase, count(*), sum(success::int) FROM experiences WHERE skill != ? "
+            "GROUP BY ALL ORDER BY min(trial_id)",
+            [UNLEARNED],
         ).fetchall()
+        traversals = con.execute(
+            "SELECT count(*), coalesce(sum(success::int), 0) FROM experiences WHERE skill = ?",
+            [UNLEARNED],
+        ).fetchone()
         wall = _session_wall(con, doc.get("sessions", []))
         in_grid = {name: _successes_in_grid(con, name) for name in {r[0] for r in rows}}
     finally:
@@ -92,6 +99,7 @@ def build(run_dir: Path) -> dict[str, Any]:
         "trials": int(total),
         "sim_time": float(sim_time),
         "skills": skills,
+        "traversals": {"total": int(traversals[0]), "crossed": int(traversals[1])},
         # what produced the rows: the versions the run started with, and every later session
         # that ran with others of those that shape trials (run_folder.SHAPING)
         "versions": doc.get("versions", {}),
@@ -206,6 +214,11 @@ def format_table(doc: dict[str, Any]) -> str:
             )
         )
     lines = [head, *aligned(rows, right={1, 2, 6})]  # numbers align right
+    trav = doc.get("traversals") or {}
+    if trav.get("total"):
+        lines.append(
+            f"traversals: {trav['total']}, {trav['crossed']} crossed (skill '{UNLEARNED}')"
+        )
     v = doc.get("versions") or {}
     if v:
         lines.append("versions: " + ", ".join(f"{k} {v[k]}" for k in run_folder.SHAPING if k in v))

@@ -30,6 +30,7 @@ from acrocur.action import Action
 from acrocur.model import compile_model, hip_inertia
 from acrocur.morphology import Morphology
 from acrocur.physics import FigureState, Physics
+from acrocur.terrain import Terrain
 
 # MuJoCo prints its warnings and appends them to MUJOCO_LOG.TXT in the working folder. Here a
 # bad state is an outcome, recorded as a diverged trial: the messages go to logging instead.
@@ -101,7 +102,15 @@ Controller = Callable[[Landing | None, int], Action | None]
 class Simulator:
     """One body's model and data, reused trial after trial."""
 
-    def __init__(self, morph: Morphology, *, timestep: float, stepper: str = CHUNKED):
+    def __init__(
+        self,
+        morph: Morphology,
+        *,
+        timestep: float,
+        stepper: str = CHUNKED,
+        terrain: Terrain | None = None,
+    ):
+        """``terrain``: gaps and obstacles in the scene (``terrain.py``); flat ground without."""
         if stepper not in (CHUNKED, REFERENCE):
             raise ValueError(f"stepper must be {CHUNKED!r} or {REFERENCE!r}, got {stepper!r}")
         self.morph = morph
@@ -112,7 +121,8 @@ class Simulator:
         # When set: called with the MjData at the start and after every step (for pictures and
         # videos); episodes then run on the reference stepper, which gives the same ones.
         self.observer: Callable[[mujoco.MjData], None] | None = None
-        self.model = compile_model(morph, timestep=timestep)
+        self.terrain = terrain
+        self.model = compile_model(morph, timestep=timestep, terrain=terrain)
         self.physics = Physics(self.model)
         self.inertia = hip_inertia(morph)
         self._rest: tuple[np.ndarray, np.ndarray] | None = None

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from acrocur import learning, render, report, skill_model
+from acrocur import learning, render, report, skill_model, terrain, traverse
 from acrocur import replay as replay_mod
 from acrocur.experience_log import connect, read_trial
 from acrocur.skills import make_skill
@@ -23,6 +23,7 @@ from acrocur.skills.base import UNITS, describe
 REPO = Path(__file__).resolve().parent.parent
 SHOTS = 3  # requests per skill, spread over the verified range
 CHAIN_SEEDS = range(1, 11)  # the acrobatics chains tried: the first that lands is shown
+TERRAIN_SEEDS = range(1, 31)  # the medium terrains tried: the first crossed is shown
 
 
 def main() -> None:
@@ -103,8 +104,51 @@ def main() -> None:
             print(f"{name}: {status}")
         if skill == "hop-flip":
             lines += _fastest(args.run, morph, pictures, skill)
+    if "hop-flip" in args.skills:
+        lines += _traversal(args.run, morph, pictures)
     (args.out / "gallery.md").write_text("\n".join(lines))
     print(f"wrote {args.out / 'gallery.md'}")
+
+
+def _traversal(run: Path, morph, pictures: Path) -> list[str]:
+    """The first terrain of ``TERRAIN_SEEDS`` (medium) crossed with two jumps or more, drawn a
+    panel a jump (``acrocur traverse RUN --seed S --strobe FILE``)."""
+    for old in pictures.glob("traverse-*.png"):
+        old.unlink()
+    way = traverse.runway(run)
+    reach = way.reach()
+    for seed in TERRAIN_SEEDS:
+        course = terrain.generate(seed, "medium", reach)
+        result = traverse.run(way, course, record=True)
+        if result.summary["success"] and len(result.summary["skills"]) >= 2:
+            break
+    else:
+        return ["## traverse", "", f"No medium terrain of seeds {TERRAIN_SEEDS} was crossed.", ""]
+    name = f"traverse-medium-{seed}.png"
+    title = f"{course.name}: crossed, {result.summary['distance']:.1f} m"
+    render.strobe(
+        pictures / name,
+        morph,
+        result.motion,
+        title=title,
+        terrain=course,
+        windows=result.windows,
+        captions=result.captions,
+    )
+    print(f"{name}: crossed")
+    return [
+        "## traverse",
+        "",
+        f"A random medium terrain ({len(course.gaps)} gaps, {len(course.obstacles)} obstacles"
+        f" over {course.length:.0f} m) crossed by the planner at {way.cruise:.2f} m/s, one panel"
+        f" a jump. Its jumps reach gaps of {reach.gap:.2f} m and obstacles of {reach.obstacle:.2f}"
+        " m; how often it crosses: docs/terrain.md.",
+        "",
+        f"![{title}](gallery/{name})",
+        "",
+        f"`acrocur traverse RUN --seed {seed} --difficulty medium --strobe {name}`",
+        "",
+    ]
 
 
 def _fastest(run: Path, morph, pictures: Path, skill: str) -> list[str]:

@@ -1,0 +1,110 @@
+"""Traversals on a learned run: its jumps rehearsed and kept, the planner crossing a terrain or
+naming where it failed, every traversal a row of the log, and the command line around it."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+from conftest import learn_small, sql_rows
+
+from acrocur import report, terrain, traverse
+from acrocur.cli import cli
+from acrocur.run_folder import RunError
+
+
+@pytest.fixture(scope="module")
+def jumping_run(tmp_path_factory):
+    """Hop (240), flip (240), then hop-flip (960 trials): a run with a jump to traverse with."""
+    return learn_small(
+        tmp_path_factory.mktemp("runs") / "jumps", skills=["hop", "flip", "hop-flip"], trials=1440
+    )
+
+
+@pytest.fixture(scope="module")
+def runway(jumping_run):
+    return traverse.runway(jumping_run)
+
+
+def test_a_run_without_a_jump_cannot_traverse(learned_run):
+    with pytest.raises(RunError, match="no hop-flip or hop-roll with a verified range"):
+        traverse.runway(learned_run)
+
+
+def test_the_jumps_are_rehearsed_once_and_kept(jumping_run, runway):
+    kept = jumping_run / traverse.TRAVERSE_DIR / "jumps.json"
+    assert kept.is_file()
+    again = traverse.runway(jumping_run)  # read back, not rehearsed again
+    assert again.jumps == runway.jumps and again.stride == runway.stride
+    assert runway.stride > 0  # m a cruise hop travels forward
+    for j in runway.jumps:
+        assert j.skill == "hop-flip" and j.landing > 0.5 and j.settled > j.landing
+        assert len(j.takeoffs) == len(j.works) and j.share >= traverse.RELIABLE
+
+
+def test_flat_ground_is_crossed_by_hopping_and_logged_as_a_trial(jumping_run, runway):
+    course = terrain.Terrain("flat", 8.0)
+    result = traverse.run(runway, course)
+    s = result.summary
+    assert s["success"] and s["reason"] == "crossed" and s["skills"] == []
+    assert s["distance"] >= 8.0
+    first = traverse.log(jumping_run, result)
+    second = traverse.log(jumping_run, traverse.run(runway, course))
+    assert (first, second) == (traverse.FIRST_ID, traverse.FIRST_ID + 1)
+    rows = sql_rows(
+        jumping_run,
+        "SELECT trial_id, batch, success, length, chain FROM experiences "
+        "WHERE skill = 'traverse' ORDER BY trial_id",
+    )
+    assert [r[:3] for r in rows] == [
+        (traverse.FIRST_ID, traverse.FIRST_BATCH, True),
+        (traverse.FIRST_ID + 1, traverse.FIRST_BATCH + 1, True),
+    ]
+    assert json.loads(rows[0][4])["terrain"]["length"] == 8.0
+    doc = report.build(jumping_run)
+    assert doc["traversals"] == {"total": 2, "crossed": 2}
+    assert "traverse" not in doc["skills"]  # the curriculum's table holds its own trials only
+
+
+def test_a_gap_no_jump_crosses_is_named_where_the_figure_fell_in(runway):
+    course = terrain.Terrain("moat", 20.0, gaps=(terrain.Gap(6.0, 6.0),))
+    s = traverse.run(runway, course).summary
+    assert not s["success"]
+    assert s["reason"].startswith("landed in gap 1 at 6.00-12.00 m"), s["reason"]
+    assert s["distance"] < 12.0
+
+
+def test_a_traversal_is_the_same_every_time(runway):
+    course = terrain.generate(3, "easy", runway.reach())
+    a, b = traverse.run(runway, course).summary, traverse.run(runway, course).summary
+    assert a == b
+    for j in a["skills"]:
+        assert set(j) == {"skill", "trial_id", "request", "outcome"} and "take_off" in j["outcome"]
+
+
+def test_the_command_prints_one_json_document_and_refuses_bad_input(jumping_run, tmp_path):
+    course = tmp_path / "course.toml"
+    course.write_text(terrain.Terrain("flat", 6.0).to_toml())
+    out = CliRunner().invoke(
+        cli, ["traverse", str(jumping_run), "--terrain", str(course), "--json"]
+    )
+    assert out.exit_code == 0, out.output
+    doc = json.loads(out.output)
+    assert {"success", "distance", "skills", "reason", "terrain", "trial_id"} <= set(doc)
+    before = sql_rows(jumping_run, "SELECT count(*) FROM experiences")[0][0]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("length = 6.0\n[[gap]]\nstart = 3.0\n")
+    out = CliRunner().invoke(cli, ["traverse", str(jumping_run), "--terrain", str(bad)])
+    assert out.exit_code == 1 and "gap 1: width (m) is missing" in out.output
+    out = CliRunner().invoke(cli, ["traverse", str(jumping_run)])
+    assert out.exit_code == 2 and "--terrain FILE or --seed S" in out.output
+    assert (
+        sql_rows(jumping_run, "SELECT count(*) FROM experiences")[0][0] == before
+    )  # nothing logged
+
+
+def test_replay_names_a_traversal_rather_than_re_running_it(jumping_run, runway):
+    trial = traverse.log(jumping_run, traverse.run(runway, terrain.Terrain("flat", 5.0)))
+    out = CliRunner().invoke(cli, ["replay", str(jumping_run), str(trial)])
+    assert out.exit_code == 1 and f"trial {trial} is a traversal" in out.output
