@@ -528,8 +528,8 @@ class _Controller:
         if state.foot_x >= self.terrain.length:
             self.finished = True
             return None
-        if len(self.fired) + self.held > MAX_HOPS:
-            self.failure = f"no finish in {MAX_HOPS} hops"
+        if landing.index > MAX_HOPS:
+            self.failure = f"no finish in {MAX_HOPS} landings"
             return None
         if self.held >= HOLD:
             jump = self._choose(state)
@@ -603,10 +603,12 @@ class _Controller:
         return best[1], best[2]
 
     def _choose(self, state) -> Jump | None:
-        """The jump to fire from landing ``state``, or None to hop on: where the next feature
-        is in reach, the one likely to succeed from this take-off that leaves the most room,
-        unless the landing a hop on would leave more for any (and the hop itself keeps clear
-        of the feature)."""
+        """The jump to fire from landing ``state``, or None to hop on. Where the next feature
+        is in reach: of the jumps that clear it from here and are likely to succeed from this
+        take-off, the one that succeeded most in its rehearsals, unless a hop on would leave
+        more room and the hop after still some (and the hop itself keeps clear of the
+        feature); where none is likely, a hop on, unless no jump would clear the feature from
+        the next landing: then the one that leaves the most room now."""
         x = state.foot_x
         ahead = [f for f in self.terrain.features if f.end > x]
         if not ahead or ahead[0].start - x > max(j.landing for j in self.jumps):
