@@ -24,6 +24,7 @@ from acrocur.experience_log import (
     ExperienceLog,
     as_dicts,
     connect,
+    fetch,
     landing_state,
     model_text,
     read_batches,
@@ -495,7 +496,7 @@ def generalize_phase(skill: Skill, run_dir: Path, *, seed: tuple[int, ...], budg
     recovered with the R its validation trials recover with, where it has one of its own."""
     query = candidate_query(skill, since=own_recovery_start(run_dir, skill))
     if skill.model_kind == "nearest":
-        rows = _rows(run_dir, query)
+        rows = fetch(run_dir, query)
         n = len(skill.init_params) + len(skill.task_params)
         candidates = [
             NearestCandidate(r[0], Action.from_list(r[1]), tuple(r[2 : 2 + n]), r[2 + n])
@@ -509,17 +510,9 @@ def generalize_phase(skill: Skill, run_dir: Path, *, seed: tuple[int, ...], budg
     )
 
 
-def _rows(run_dir: Path, query: str) -> list[tuple]:
-    con = connect(run_dir)
-    try:
-        return con.execute(query).fetchall()
-    finally:
-        con.close()
-
-
 def load_candidates(run_dir: Path, query: str) -> list[Candidate]:
     """The experiences a :func:`candidate_query` selects from the run's log."""
-    rows = _rows(run_dir, query)
+    rows = fetch(run_dir, query)
     return [
         Candidate(tid, Action.from_list(action), value, spread)
         for tid, action, value, spread in rows

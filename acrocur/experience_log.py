@@ -363,6 +363,15 @@ def read_trial(run_dir: Path, trial_id: int) -> tuple[TrialSpec, TrialOutcome, d
     return spec, out, row
 
 
+def fetch(run_dir: Path, sql: str) -> list[tuple]:
+    """The rows of one read-only query over a run's tables."""
+    con = connect(run_dir)
+    try:
+        return con.execute(sql).fetchall()
+    finally:
+        con.close()
+
+
 def as_dicts(result: duckdb.DuckDBPyConnection) -> list[dict[str, Any]]:
     """A query result's rows as dicts by column name."""
     columns = [d[0] for d in result.description]

@@ -34,7 +34,6 @@ import numpy as np
 
 CLEAR_START = 2.0  # m of flat ground after the start before any feature
 PIT_DEPTH = 0.5  # m: the floor of the gaps, below the ground
-DIFFICULTIES = ("easy", "medium", "hard")
 
 
 class TerrainError(ValueError):
@@ -77,13 +76,9 @@ class Terrain:
         """Gaps and obstacles by their near edge."""
         return sorted([*self.gaps, *self.obstacles], key=lambda f: f.start)
 
-    def solid(self, x0: float, x1: float) -> bool:
-        """Whether the ground from x0 to x1 (m) is all there: no gap under any of it."""
-        return not any(g.start < x1 and x0 < g.end for g in self.gaps)
-
     def free(self, x0: float, x1: float) -> bool:
         """Whether the ground from x0 to x1 (m) is solid and flat: no gap, no obstacle."""
-        return self.solid(x0, x1) and not any(o.start < x1 and x0 < o.end for o in self.obstacles)
+        return not any(f.start < x1 and x0 < f.end for f in self.features)
 
     def feature_at(self, x: float, margin: float = 0.0) -> str | None:
         """The feature at x (m), within ``margin``, named as a report says it ("gap 2 at
@@ -246,6 +241,7 @@ DIFFICULTY: dict[str, Difficulty] = {
     "medium": Difficulty((2, 3), (0.3, 1.0), (0.3, 1.0), 1.2),
     "hard": Difficulty((4, 5), (0.6, 1.0), (0.6, 1.0), 1.0, extra=(0.0, 2.0)),
 }
+DIFFICULTIES = tuple(DIFFICULTY)  # easiest first; a seed draws each its own terrain
 
 
 def generate(seed: int, difficulty: str, reach: Reach) -> Terrain:

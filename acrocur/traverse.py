@@ -282,15 +282,20 @@ def _read_kept(path: Path, digest: str) -> dict | None:
     return kept if kept.get("digest") == digest else None
 
 
-def _stride(sim: Simulator, gaits: GaitLibrary, cruise: float, hops: int = 12) -> float:
-    """m: the foot's mean travel per hop on the cruise gait, over ``hops`` from its landing."""
+def _cruising(sim: Simulator, gaits: GaitLibrary, cruise: float, hops: int) -> list[Landing]:
+    """The landings of ``hops`` hops on the cruise gait, from that gait's fixed landing."""
     sim.reset(*gaits.landing_pose(sim, cruise))
     start = sim.physics.state()
 
     def hop(landing: Landing | None, k: int) -> Action | None:
         return gaits.hop_at(cruise, landing.state if landing else start) if k < hops else None
 
-    xs = [L.state.foot_x for L in sim.run(hop).landings]
+    return sim.run(hop).landings
+
+
+def _stride(sim: Simulator, gaits: GaitLibrary, cruise: float, hops: int = 12) -> float:
+    """m: the foot's mean travel per hop on the cruise gait, over ``hops`` from its landing."""
+    xs = [L.state.foot_x for L in _cruising(sim, gaits, cruise, hops)]
     return float(np.mean(np.diff(xs[2:]))) if len(xs) > 4 else 0.0
 
 
@@ -335,16 +340,8 @@ class _Lowest:
 def takeoffs(sim: Simulator, gaits: GaitLibrary, cruise: float) -> list[tuple]:
     """(qpos, qvel, landing vector off the gait in LQR scales) of ``PHASES`` successive
     landings on the cruise gait, from the ``HOLD``-th: where rehearsals fire from."""
-    sim.reset(*gaits.landing_pose(sim, cruise))
-    start = sim.physics.state()
-    n = HOLD + PHASES - 1
-
-    def hop(landing: Landing | None, k: int) -> Action | None:
-        return gaits.hop_at(cruise, landing.state if landing else start) if k < n else None
-
-    ep = sim.run(hop)
     out = []
-    for landing in ep.landings[HOLD - 1 :]:
+    for landing in _cruising(sim, gaits, cruise, HOLD + PHASES - 1)[HOLD - 1 :]:
         st = landing.state
         out.append((np.array(st.qpos), np.array(st.qvel), _off(gaits, cruise, st)))
     return out
@@ -674,7 +671,7 @@ def run(way: Runway, terrain: Terrain, *, record: bool = False) -> Traversal:
             qpos.append(d.qpos.copy())
 
         sim.observer = observe
-    ep = sim.run(control, allow_body_contact=control.body_allowed)
+    ep = sim.run(control, allow_body_contact=control.body_allowed, track_height=True)
     failure = control.failure
     if failure is None and not ep.completed:
         failure = f"{ep.reason} {_where(control)}"
@@ -687,7 +684,7 @@ def run(way: Runway, terrain: Terrain, *, record: bool = False) -> Traversal:
         out: dict[str, Any] = {"take_off": round(f.at, 3)}
         if f.landing is not None:
             out["length"] = round(f.landing.state.foot_x - f.at, 3)
-            out["height"] = None
+            out["height"] = round(f.landing.peak_height, 3)  # the flight's highest point
         skills.append(
             {
                 "skill": f.skill,

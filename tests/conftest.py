@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from acrocur import learning, morphology
-from acrocur.experience_log import connect
 
 SMALL_RUN = dict(morphology="C1", trials=240, skills=["hop"], seed=3, timestep=None)
 
@@ -52,12 +51,3 @@ def learn_small(run_dir: Path, *, workers: int = 2, backend: str = "local", **ov
 def learned_run(tmp_path_factory) -> Path:
     """A 240-trial hop run on C1: small, but every phase runs and a model is written."""
     return learn_small(tmp_path_factory.mktemp("runs") / "c1")
-
-
-def sql_rows(run: Path, sql: str) -> list[tuple]:
-    """The rows of a query over a run's log (real DuckDB over its Parquet)."""
-    con = connect(run)
-    try:
-        return con.execute(sql).fetchall()
-    finally:
-        con.close()

@@ -10,7 +10,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import learn_small, load_script, sql_rows
+from conftest import learn_small, load_script
 
 from acrocur import learning, report, skill_model
 from acrocur.action import Action, Piece
@@ -20,7 +20,7 @@ from acrocur.curriculum import (
     split_budget,
     trial_context,
 )
-from acrocur.experience_log import read_trial
+from acrocur.experience_log import fetch, read_trial
 from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.phases.generalize_nearest import (
     BOX_TOLERANCE,
@@ -69,8 +69,8 @@ def test_hop_flip_starts_from_the_flip_at_the_slowest_hop_and_moves_its_speed(
     run = hop_flip_skill_run
     flip = skill_model.load(run, "flip")
     hop = skill_model.load(run, "hop")
-    ((first_batch,),) = sql_rows(run, "SELECT min(batch) FROM experiences WHERE skill = 'hop-flip'")
-    tried = sql_rows(
+    ((first_batch,),) = fetch(run, "SELECT min(batch) FROM experiences WHERE skill = 'hop-flip'")
+    tried = fetch(
         run,
         f"SELECT DISTINCT init_speed FROM experiences WHERE batch = {first_batch}",
     )
@@ -78,13 +78,13 @@ def test_hop_flip_starts_from_the_flip_at_the_slowest_hop_and_moves_its_speed(
     recovery = json.loads((run / "models" / "recovery-hop-flip.json").read_text())
     slowest = max(hop.verified[0], recovery["gaits"]["speeds"][0])
     assert tried == [(slowest,)]
-    ((n_first,),) = sql_rows(run, f"SELECT count(*) FROM experiences WHERE batch = {first_batch}")
+    ((n_first,),) = fetch(run, f"SELECT count(*) FROM experiences WHERE batch = {first_batch}")
     assert n_first == len(flip.anchors)  # every flip anchor is tried
-    ((lo, hi),) = sql_rows(
+    ((lo, hi),) = fetch(
         run, "SELECT min(init_speed), max(init_speed) FROM experiences WHERE skill = 'hop-flip'"
     )
     assert hop.verified[0] <= lo < hi <= hop.verified[1]  # explore varies the hop speed
-    ((n,),) = sql_rows(
+    ((n,),) = fetch(
         run,
         "SELECT count(*) FROM experiences WHERE skill = 'hop-flip' AND success "
         "AND (length IS NULL OR height IS NULL OR measures['speed'] != init_speed)",
@@ -93,7 +93,7 @@ def test_hop_flip_starts_from_the_flip_at_the_slowest_hop_and_moves_its_speed(
 
 
 def test_a_hop_flip_failure_names_its_stage_and_the_hops_before_come_first(hop_flip_skill_run):
-    rows = sql_rows(
+    rows = fetch(
         hop_flip_skill_run,
         "SELECT failure, landings FROM experiences WHERE skill = 'hop-flip' AND NOT success",
     )
@@ -117,7 +117,7 @@ def test_a_hop_flip_failure_names_its_stage_and_the_hops_before_come_first(hop_f
 def test_hop_flip_trials_replay_bit_for_bit_from_the_log(hop_flip_skill_run):
     from acrocur import replay
 
-    ids = sql_rows(
+    ids = fetch(
         hop_flip_skill_run,
         "SELECT trial_id FROM experiences WHERE skill = 'hop-flip' ORDER BY trial_id DESC LIMIT 6",
     )
@@ -321,7 +321,7 @@ def test_an_acrobatics_chain_runs_its_stages_and_its_row_keeps_the_chain(
     from acrocur.experience_log import ExperienceLog
 
     run = hop_flip_skill_run
-    ((tid,),) = sql_rows(
+    ((tid,),) = fetch(
         run, "SELECT min(trial_id) FROM experiences WHERE skill = 'hop-flip' AND success"
     )
     hf, _, _ = read_trial(run, tid)
@@ -396,9 +396,9 @@ def test_an_acrobatics_query_without_a_verified_skill_to_chain_is_refused(
 def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
     """Every phase (the ladder, the nearest model's validation) replays from the logged batches
     to the same asks: learning again adds no trial and finds no difference."""
-    before = sql_rows(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences")
+    before = fetch(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences")
     learn_small(hop_flip_skill_run, skills=["hop", "flip", "hop-flip"], trials=1440)
-    assert sql_rows(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences") == before
+    assert fetch(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences") == before
 
 
 def _acrobatics_of(c1, run):
@@ -707,22 +707,20 @@ def test_hop_flip_recovers_with_a_recovery_fitted_from_the_flips_landing_states(
     assert r.trial_ids and len(r.held_out) == len(r.trial_ids) // 2
     flips = {
         t
-        for (t,) in sql_rows(
+        for (t,) in fetch(
             run,
             "SELECT trial_id FROM experiences WHERE skill = 'flip' AND abs(measures['turn']) > 5.4",
         )
     }
     assert set(r.trial_ids) <= flips
-    ((digest,),) = sql_rows(
-        run, "SELECT DISTINCT context FROM experiences WHERE skill = 'hop-flip'"
-    )
+    ((digest,),) = fetch(run, "SELECT DISTINCT context FROM experiences WHERE skill = 'hop-flip'")
     assert [n for n, _ in read_context(run, digest)] == ["hop", "flip", "recovery-hop-flip"]
     # the first held-out landing, hopped on again
     (landing,) = [L for L in read_trial(run, r.trial_ids[1])[1].landings if L.index == 1]
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
     assert recovery.hops_stood(sim, r, landing.state) == r.held_out[0]
     # a success's R(s) is the speed of the gait its recovery caught
-    caught = sql_rows(
+    caught = fetch(
         run,
         "SELECT measures['recovery_speed'] FROM experiences WHERE skill = 'hop-flip' AND success",
     )
@@ -925,7 +923,7 @@ def test_the_nearest_model_is_densified_before_it_is_validated(c1, hop_flip_skil
 def test_the_hops_before_a_hop_flip_are_hops_at_its_speed(hop_flip_skill_run):
     """The five hops start on the gait at αv, from its landing, and hold it: the COM speed
     over them is the speed asked (from rest, five hops reached about 0.5 m/s whatever αv)."""
-    rows = sql_rows(
+    rows = fetch(
         hop_flip_skill_run,
         "SELECT init_speed, measures['approach_speed'] FROM experiences "
         f"WHERE skill = 'hop-flip' AND landings >= {PRE_HOPS}",

@@ -7,10 +7,11 @@ import json
 
 import pytest
 from click.testing import CliRunner
-from conftest import learn_small, sql_rows
+from conftest import learn_small
 
 from acrocur import report, terrain, traverse
 from acrocur.cli import cli
+from acrocur.experience_log import fetch
 from acrocur.run_folder import RunError
 
 
@@ -52,7 +53,7 @@ def test_flat_ground_is_crossed_by_hopping_and_logged_as_a_trial(jumping_run, ru
     first = traverse.log(jumping_run, result)
     second = traverse.log(jumping_run, traverse.run(runway, course))
     assert (first, second) == (traverse.FIRST_ID, traverse.FIRST_ID + 1)
-    rows = sql_rows(
+    rows = fetch(
         jumping_run,
         "SELECT trial_id, batch, success, length, chain FROM experiences "
         "WHERE skill = 'traverse' ORDER BY trial_id",
@@ -92,16 +93,14 @@ def test_the_command_prints_one_json_document_and_refuses_bad_input(jumping_run,
     assert out.exit_code == 0, out.output
     doc = json.loads(out.output)
     assert {"success", "distance", "skills", "reason", "terrain", "trial_id"} <= set(doc)
-    before = sql_rows(jumping_run, "SELECT count(*) FROM experiences")[0][0]
+    before = fetch(jumping_run, "SELECT count(*) FROM experiences")[0][0]
     bad = tmp_path / "bad.toml"
     bad.write_text("length = 6.0\n[[gap]]\nstart = 3.0\n")
     out = CliRunner().invoke(cli, ["traverse", str(jumping_run), "--terrain", str(bad)])
     assert out.exit_code == 1 and "gap 1: width (m) is missing" in out.output
     out = CliRunner().invoke(cli, ["traverse", str(jumping_run)])
     assert out.exit_code == 2 and "--terrain FILE or --seed S" in out.output
-    assert (
-        sql_rows(jumping_run, "SELECT count(*) FROM experiences")[0][0] == before
-    )  # nothing logged
+    assert fetch(jumping_run, "SELECT count(*) FROM experiences")[0][0] == before  # nothing logged
 
 
 def test_replay_names_a_traversal_rather_than_re_running_it(jumping_run, runway):
