@@ -369,13 +369,21 @@ def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_j
     type=click.Path(dir_okay=False, path_type=Path),
     help="Also write the terrain crossed to this TOML file.",
 )
+@click.option(
+    "--lookahead/--no-lookahead",
+    default=True,
+    show_default=True,
+    help="Simulate each candidate jump from its take-off before firing it; without, trust "
+    "the rehearsals alone.",
+)
 @_picture_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
-def traverse(run, terrain_file, seed, difficulty, write_terrain, strobe, video, as_json):
+def traverse(run, terrain_file, seed, difficulty, write_terrain, lookahead, strobe, video, as_json):
     """Cross a terrain of gaps and obstacles with RUN's learned skills: at each landing the
-    planner looks at the ground ahead and picks the hop-flip or hop-roll whose rehearsed motion
-    lands on free ground and clears what is in between, or hops on. The traversal is logged as
-    a trial of skill 'traverse'.
+    planner looks at the ground ahead, takes the hop-flips and hop-rolls whose rehearsed
+    motion lands on free ground and clears what is in between, and fires the first of them
+    that its lookahead (the body simulated ahead from this landing) sees succeed, recovery
+    and all; else it hops on. The traversal is logged as a trial of skill 'traverse'.
 
     \b
     Example:
@@ -409,7 +417,7 @@ def traverse(run, terrain_file, seed, difficulty, write_terrain, strobe, video, 
             shown[0].close()
         if terrain is None:
             terrain = terrain_mod.generate(seed, difficulty, way.reach())
-        result = traverse_mod.run(way, terrain, record=bool(strobe or video))
+        result = traverse_mod.run(way, terrain, record=bool(strobe or video), lookahead=lookahead)
     except terrain_mod.TerrainError as e:
         raise click.ClickException(str(e)) from None
     result.summary["trial_id"] = traverse_mod.log(run, result)

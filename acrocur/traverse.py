@@ -5,20 +5,24 @@ The figure hops on the gait at a cruise speed (the run's gait library, each hop 
 feedback, ``gaits.py``). At each landing the planner looks at the ground ahead and asks which of
 its *jumps* — the hop-flip and hop-roll points of the run's models learned near that speed —
 fired from here would land on free ground and clear what is in between, with ``MARGIN`` to
-spare; of those likely to succeed from this landing it fires the one that succeeded most in its
-rehearsals, unless a hop on leaves more room and the one after still some. The recovery that
+spare. Its **lookahead** (:class:`Lookahead`) then simulates them from this very landing, the
+likeliest first, and the planner fires the first it sees succeed, recovery and all; where none
+does it hops on while a jump still clears the feature from the next landing. The recovery that
 skill was learned with then hops on, ramping back to the cruise speed. Where nothing is in the
-way it hops on.
+way it hops on. (Without the lookahead, ``run(..., lookahead=False)``, it fires the jump that
+succeeded most in its rehearsals of those likely to succeed from here, unless a hop on leaves
+more room and the one after still some.)
 
-A jump's predicted outcome is its **rehearsal** (:func:`rehearse`): the point's action fired,
-on flat ground, from each of ``PHASES`` successive landings of the cruise gait (and as many
-after recoveries), followed by its recovery back to that gait. The first success gives its
+A jump's motion and its chance are its **rehearsal** (:func:`rehearse`): the point's action
+fired, on flat ground, from each of ``PHASES`` successive landings of the cruise gait (and as
+many after recoveries), followed by its recovery back to that gait. The first success gives its
 motion: from the take-off (the foot's centre at the landing the action starts from), the
 figure's lowest point over each ``BIN`` of ground it passes (a contact where that is at the
 ground), and where the recovery holds the gait again; each take-off, whether it succeeded
 from there. A take-off's chance is its nearest rehearsed take-off's outcome
-(:meth:`Jump.likely`). Rehearsals depend only on the run's models, so they are made once (a few
-minutes) and kept in ``RUN/traverse/jumps.json`` with the models they were made from.
+(:meth:`Jump.likely`): the lookahead's order. Rehearsals depend only on the run's models, so
+they are made once (a few minutes) and kept in ``RUN/traverse/jumps.json`` with the models they
+were made from.
 
 A traversal succeeds when the foot lands past the finish line, every landing wholly on free
 ground, with no fall. Each is logged like a trial, skill ``traverse`` (:func:`log`), so SQL can
@@ -82,6 +86,7 @@ NEAREST = 1  # rehearsals a jump's chance from a take-off is read from
 RECOVERY_MOST = 60  # recovery hops a rehearsal waits for the cruise gait at most
 SETTLE_HOPS = 3  # gait hops a rehearsal goes on for after its recovery holds the cruise gait
 MAX_HOPS = 800  # landings a traversal may take
+LOOKAHEAD_TRIES = 48  # jumps the lookahead simulates from one landing at most
 REHEARSALS = 5  # version of the rehearsal: a kept file of another is made again
 TRAVERSE_DIR = "traverse"
 # Traversals are logged with trial ids and batch numbers from here, above any curriculum's, so
@@ -144,6 +149,9 @@ class Runway:
     jumps: list[Jump]
     recoveries: dict[str, RecoveryModel]
     context: tuple[tuple[str, str], ...]
+    # the jumps that succeeded in some rehearsals but fewer than RELIABLE: fired only where the
+    # lookahead foresees them succeed, and not counted in the reach
+    spares: list[Jump] = field(default_factory=list)
 
     def reach(self) -> Reach:
         """The widest gap and the highest obstacle (``Reach.obstacle_width`` wide) that some
@@ -159,8 +167,9 @@ class Runway:
         spacing = max((j.settled for j in self.jumps), default=0.0) + HOLD * self.stride + 1.0
         return Reach(round(gap, 2), round(obstacle, 2), width, spacing=round(spacing, 1))
 
-    def planner(self, terrain: Terrain, start=None) -> _Controller:
-        """The controller of a traversal of ``terrain`` from landing state ``start``."""
+    def planner(self, terrain: Terrain, start=None, *, lookahead: bool = False) -> _Controller:
+        """The controller of a traversal of ``terrain`` from landing state ``start``; with
+        ``lookahead``, one that foresees its jumps (:class:`Lookahead`)."""
         return _Controller(
             start,
             self.gaits,
@@ -170,6 +179,8 @@ class Runway:
             jumps=self.jumps,
             stride=self.stride,
             foot=self.morph.foot.length,
+            lookahead=Lookahead(self, terrain) if lookahead else None,
+            spares=self.spares if lookahead else (),
         )
 
     def clears(self, terrain: Terrain) -> bool:
@@ -262,15 +273,17 @@ def runway(run_dir: Path, *, progress=None) -> Runway:
         stride = _stride(sim, gaits, cruise)
         kept = {"digest": digest, "stride": stride, "jumps": [asdict(j) for j in jumps]}
         write_text(path, json.dumps(kept))
+    rehearsed = [Jump(**d) for d in kept["jumps"]]
     return Runway(
         morph,
         doc["timestep"],
         gaits,
         cruise,
         kept["stride"],
-        [j for j in (Jump(**d) for d in kept["jumps"]) if j.share >= RELIABLE],
+        [j for j in rehearsed if j.share >= RELIABLE],
         recoveries,
         context,
+        spares=[j for j in rehearsed if j.share < RELIABLE],
     )
 
 
@@ -452,6 +465,9 @@ class _Fired:
     jump: Jump | None = None  # None in a rehearsal
     landing: Landing | None = None
     time: float = 0.0  # s at the take-off
+    # whether the planner's forward model (:class:`Lookahead`) saw it succeed from here; None
+    # where it was not asked
+    foreseen: bool | None = None
 
 
 class _Controller:
@@ -473,10 +489,13 @@ class _Controller:
         stride: float = 0.0,
         foot: float = 0.0,
         rehearsal: dict | None = None,
+        lookahead: Lookahead | None = None,
+        spares: list[Jump] = (),
     ):
         self.start, self.gaits, self.cruise, self.recoveries = start, gaits, cruise, recoveries
         self.terrain, self.jumps, self.stride, self.foot = terrain, list(jumps), stride, foot
-        self.rehearsal = rehearsal
+        self.rehearsal, self.lookahead, self.spares = rehearsal, lookahead, list(spares)
+        self.foreseen: bool | None = None  # what the lookahead said of the jump just chosen
         self.mode = "cruise"  # cruise | jump | recover
         self.held = 0  # hops on the cruise gait since it was last caught
         self.recovering = None
@@ -531,7 +550,9 @@ class _Controller:
         if self.held >= HOLD:
             jump = self._choose(state)
             if jump is not None:
-                return self._fire(landing, k, jump.skill, jump.action, jump)
+                action = self._fire(landing, k, jump.skill, jump.action, jump)
+                self.fired[-1].foreseen = self.foreseen
+                return action
         return self._cruise_hop(state)
 
     def _cruise_hop(self, state) -> Action:
@@ -580,24 +601,32 @@ class _Controller:
                 room = min(room, lowest - need)
         return room
 
-    def _best(self, x: float, crossing, e: np.ndarray | None = None) -> tuple[float, Jump | None]:
+    def _best(
+        self, x: float, crossing, e: np.ndarray | None = None, spares: bool = False
+    ) -> tuple[float, Jump | None]:
         """(room, jump) of the jump to fire at x (m) that lands beyond the feature
         ``crossing`` with room to spare: with ``e`` (the take-off landing off the cruise gait),
         of those ``LIKELY`` to succeed from there the one that succeeded most in its
-        rehearsals; without, the one leaving the most room."""
+        rehearsals; without, the one leaving the most room. ``spares``: of the spares too."""
         best: tuple[tuple, float, Jump | None] = ((-math.inf,), -math.inf, None)
-        for j in self.jumps:
-            if x + j.landing - self.foot / 2 - MARGIN < crossing.end:
-                continue
+        for room, j in self._clearing(x, crossing, spares):
             if e is not None and j.likely(e) < LIKELY:
-                continue
-            room = self._room(j, x)
-            if room < 0:
                 continue
             rank = (j.share, room) if e is not None else (room,)
             if rank > best[0]:
                 best = (rank, room, j)
         return best[1], best[2]
+
+    def _clearing(self, x: float, crossing, spares: bool = False):
+        """(room, jump) of every jump (with ``spares``, and every spare) that, fired at x (m),
+        lands beyond the feature ``crossing`` and leaves room (:meth:`_room`) over everything
+        it passes."""
+        for j in self.jumps + self.spares if spares else self.jumps:
+            if x + j.landing - self.foot / 2 - MARGIN < crossing.end:
+                continue
+            room = self._room(j, x)
+            if room >= 0:
+                yield room, j
 
     def _choose(self, state) -> Jump | None:
         """The jump to fire from landing ``state``, or None to hop on. Where the next feature
@@ -605,12 +634,16 @@ class _Controller:
         take-off, the one that succeeded most in its rehearsals, unless a hop on would leave
         more room and the hop after still some (and the hop itself keeps clear of the
         feature); where none is likely, a hop on, unless no jump would clear the feature from
-        the next landing: then the one that leaves the most room now."""
+        the next landing: then the one that leaves the most room now. With a lookahead, the
+        jump it foresees succeed instead (:meth:`_choose_foreseen`)."""
         x = state.foot_x
+        self.foreseen = None
         ahead = [f for f in self.terrain.features if f.end > x]
         if not ahead or ahead[0].start - x > max(j.landing for j in self.jumps):
             return None
         hop_clear = self.terrain.free(x, x + self.stride + self.foot / 2 + MARGIN)
+        if self.lookahead is not None:
+            return self._choose_foreseen(state, ahead[0], hop_clear)
         room, jump = self._best(x, ahead[0], _off(self.gaits, self.cruise, state))
         if jump is None:
             # none likely from here: wait a hop, unless no jump would clear it from there (or
@@ -624,6 +657,63 @@ class _Controller:
         if hop_clear and later > room and closing >= 0:
             return None
         return jump
+
+    def _choose_foreseen(self, state, feature, hop_clear: bool) -> Jump | None:
+        """:meth:`_choose` with a forward model: of the jumps that clear ``feature`` from here,
+        most likely first (by the nearest rehearsed take-off, then by all its rehearsals), the
+        first the lookahead sees succeed from this very landing, recovery and all; where none
+        does, a hop on, unless no jump would clear the feature from the next landing: then the
+        one that leaves the most room now, unforeseen."""
+        x, e = state.foot_x, _off(self.gaits, self.cruise, state)
+        ranked = sorted(
+            self._clearing(x, feature, spares=True),
+            key=lambda rj: (-rj[1].likely(e), -rj[1].share, -rj[0], rj[1].trial_id),
+        )
+        for _, jump in ranked[:LOOKAHEAD_TRIES]:
+            if self.lookahead.succeeds(state, jump):
+                self.foreseen = True
+                return jump
+        if hop_clear and self._best(x + self.stride, feature, spares=True)[1] is not None:
+            return None
+        self.foreseen = False if ranked else None
+        return self._best(x, feature)[1]
+
+
+class Lookahead:
+    """The planner's forward model: a jump fired from a landing of the traversal, simulated on
+    its terrain from that landing's very state, through the jump, its recovery and
+    ``SETTLE_HOPS`` hops on the cruise gait after, every landing checked for free ground.
+
+    The figure's world is deterministic and a landing's (qpos, qvel) is its whole state (no
+    warm start, ``simulator.Loop``), so what it foresees is what then happens, bit for bit
+    (``tests/test_traverse.py``). It is what a rehearsal is, made at the take-off itself: from
+    the traversal's take-offs the rehearsals' nearest one often tells wrongly (C1: a median 7 %
+    of a point's cruise take-offs succeed, and take-offs 0.01 LQR scales apart can differ)."""
+
+    def __init__(self, way: Runway, terrain: Terrain):
+        self.way, self.terrain = way, terrain
+        self.sim = Simulator(way.morph, timestep=way.timestep, terrain=terrain)
+        self.runs = 0  # jumps simulated so far
+        self.episode: Episode | None = None  # the last one simulated
+
+    def succeeds(self, state, jump: Jump) -> bool:
+        """Whether ``jump`` fired from landing ``state`` lands on free ground, turns in full
+        and its recovery holds the cruise gait again without a fall."""
+        self.runs += 1
+        way, sim = self.way, self.sim
+        sim.reset(np.asarray(state.qpos), np.asarray(state.qvel))
+        control = _Controller(
+            sim.physics.state(),
+            way.gaits,
+            way.cruise,
+            way.recoveries,
+            terrain=self.terrain,
+            foot=way.morph.foot.length,
+            rehearsal=_link(jump),
+        )
+        ep = self.episode = sim.run(control, allow_body_contact=control.body_allowed)
+        fired = control.fired[0] if control.fired else None
+        return bool(control.failure is None and ep.completed and fired and fired.landing)
 
 
 def _side_room(jump: Jump, a: float, b: float, need: float) -> float:
@@ -654,14 +744,18 @@ class Traversal:
     captions: list[str] = field(default_factory=list)
 
 
-def run(way: Runway, terrain: Terrain, *, record: bool = False) -> Traversal:
+def run(
+    way: Runway, terrain: Terrain, *, record: bool = False, lookahead: bool = True
+) -> Traversal:
     """Cross ``terrain`` with the run's jumps: from the cruise gait's landing at x = 0 until
-    the foot lands past the finish, or the figure falls, or a landing is off free ground."""
+    the foot lands past the finish, or the figure falls, or a landing is off free ground.
+    ``lookahead``: the planner foresees each jump from its take-off (:class:`Lookahead`);
+    without, it trusts the rehearsals' nearest take-off alone."""
     if not way.jumps:
         raise RunError("none of the run's jumps succeeded in its rehearsal: nothing to jump with")
     sim = Simulator(way.morph, timestep=way.timestep, terrain=terrain)
     sim.reset(*way.gaits.landing_pose(sim, way.cruise))
-    control = way.planner(terrain, sim.physics.state())
+    control = way.planner(terrain, sim.physics.state(), lookahead=lookahead)
     times: list[float] = []
     qpos: list[np.ndarray] = []
     if record:
@@ -691,6 +785,7 @@ def run(way: Runway, terrain: Terrain, *, record: bool = False) -> Traversal:
                 "trial_id": f.jump.trial_id if f.jump else None,
                 "request": f.jump.request if f.jump else {},
                 "outcome": out,
+                "foreseen": f.foreseen,
             }
         )
     summary = {
@@ -703,6 +798,8 @@ def run(way: Runway, terrain: Terrain, *, record: bool = False) -> Traversal:
         "reason": failure or "crossed",
         "landings": len(ep.landings),
         "sim_time": round(ep.time, 3),
+        # jumps the planner simulated ahead to choose its own
+        "foreseen_jumps": control.lookahead.runs if control.lookahead else 0,
     }
     crossed = sum(1 for f in terrain.features if f.end < distance)
     spec = TrialSpec(

@@ -10,6 +10,7 @@ as `acrocur traverse` logs it).
 Example:
   .venv/bin/python scripts/terrain_rates.py runs/c1 --n 100
   .venv/bin/python scripts/terrain_rates.py runs/c1 --n 20 --difficulty medium --json
+  .venv/bin/python scripts/terrain_rates.py runs/c1 --n 100 --no-lookahead   # rehearsals alone
 """
 
 from __future__ import annotations
@@ -31,6 +32,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--difficulty", choices=terrain.DIFFICULTIES, action="append")
     p.add_argument("--log", action="store_true", help="log each traversal in the run")
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    p.add_argument(
+        "--no-lookahead",
+        dest="lookahead",
+        action="store_false",
+        help="trust the rehearsals alone: no jump simulated from its take-off",
+    )
     args = p.parse_args(argv)
     way = traverse.runway(args.run)
     reach = way.reach()
@@ -38,13 +45,16 @@ def main(argv: list[str] | None = None) -> int:
         "run": str(args.run),
         "cruise_speed": way.cruise,
         "jumps": len(way.jumps),
+        "spares": len(way.spares),
+        "lookahead": args.lookahead,
         "reach": {"gap": reach.gap, "obstacle": reach.obstacle, "spacing": reach.spacing},
         "difficulties": {},
     }
     for difficulty in args.difficulty or terrain.DIFFICULTIES:
         crossed, why = 0, Counter()
         for seed in range(1, args.n + 1):
-            result = traverse.run(way, terrain.generate(seed, difficulty, reach))
+            course = terrain.generate(seed, difficulty, reach)
+            result = traverse.run(way, course, lookahead=args.lookahead)
             if args.log:
                 traverse.log(args.run, result)
             if result.summary["success"]:
@@ -64,8 +74,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     r = doc["reach"]
     print(
-        f"{args.run}: cruise {way.cruise:.2f} m/s, {len(way.jumps)} jumps; they reach gaps of "
-        f"{r['gap']:.2f} m and obstacles of {r['obstacle']:.2f} m"
+        f"{args.run}: cruise {way.cruise:.2f} m/s, {len(way.jumps)} jumps "
+        f"(+{len(way.spares)} spares{'' if args.lookahead else ', unused: no lookahead'}); "
+        f"they reach gaps of {r['gap']:.2f} m and obstacles of {r['obstacle']:.2f} m"
     )
     for difficulty, d in doc["difficulties"].items():
         print(f"  {difficulty:<7} {d['crossed']:>3}/{d['terrains']} crossed ({d['rate']:.0%})")

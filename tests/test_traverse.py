@@ -81,7 +81,29 @@ def test_a_traversal_is_the_same_every_time(runway):
     a, b = traverse.run(runway, course).summary, traverse.run(runway, course).summary
     assert a == b
     for j in a["skills"]:
-        assert set(j) == {"skill", "trial_id", "request", "outcome"} and "take_off" in j["outcome"]
+        assert set(j) == {"skill", "trial_id", "request", "outcome", "foreseen"}
+        assert "take_off" in j["outcome"]
+
+
+def test_what_the_lookahead_foresees_is_what_then_happens_bit_for_bit(runway):
+    course = terrain.generate(3, "easy", runway.reach())
+    result = traverse.run(runway, course)
+    fired = result.summary["skills"]
+    assert fired and all(j["foreseen"] for j in fired), result.summary
+    assert result.summary["foreseen_jumps"] >= len(fired)
+    landings = result.episode.landings
+    look = traverse.Lookahead(runway, course)
+    by_trial = {j.trial_id: j for j in runway.jumps + runway.spares}
+    for j in fired:
+        i = next(
+            k
+            for k, L in enumerate(landings)
+            if round(L.state.foot_x, 3) == j["outcome"]["take_off"]
+        )
+        assert look.succeeds(landings[i].state, by_trial[j["trial_id"]])
+        ahead = [(L.state.qpos, L.state.qvel) for L in look.episode.landings]
+        assert len(ahead) > 3  # the jump, its recovery and the cruise hops after it
+        assert ahead == [(L.state.qpos, L.state.qvel) for L in landings[i + 1 : i + 1 + len(ahead)]]
 
 
 def test_the_command_prints_one_json_document_and_refuses_bad_input(jumping_run, tmp_path):
