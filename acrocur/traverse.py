@@ -7,7 +7,8 @@ its *jumps* — the hop-flip and hop-roll points of the run's models learned nea
 fired from here would land on free ground and clear what is in between, with ``MARGIN`` to
 spare. Its **lookahead** (:class:`Lookahead`) then simulates them from this very landing, the
 likeliest first, and the planner fires the first it sees succeed, recovery and all; where none
-does it hops on while a jump still clears the feature from the next landing. The recovery that
+does it hops on while a jump still clears the feature from the next landing, and at the last
+such landing lines one up with a hop at another speed (``LINE_UP``). The recovery that
 skill was learned with then hops on, ramping back to the cruise speed. Where nothing is in the
 way it hops on. (Without the lookahead, ``run(..., lookahead=False)``, it fires the jump that
 succeeded most in its rehearsals of those likely to succeed from here, unless a hop on leaves
@@ -87,6 +88,8 @@ RECOVERY_MOST = 60  # recovery hops a rehearsal waits for the cruise gait at mos
 SETTLE_HOPS = 3  # gait hops a rehearsal goes on for after its recovery holds the cruise gait
 MAX_HOPS = 800  # landings a traversal may take
 LOOKAHEAD_TRIES = 48  # jumps the lookahead simulates from one landing at most
+# m/s off the cruise speed of the hops that line a jump up, tried in this order
+LINE_UP = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3)
 REHEARSALS = 5  # version of the rehearsal: a kept file of another is made again
 TRAVERSE_DIR = "traverse"
 # Traversals are logged with trial ids and batch numbers from here, above any curriculum's, so
@@ -157,8 +160,9 @@ class Runway:
         """The widest gap and the highest obstacle (``Reach.obstacle_width`` wide) that some
         jump clears, with its margins, from wherever the cruise hops put the landing before
         it: at every distance of a stride's range, some jump fired from there or a whole
-        number of strides sooner. (The planner does not line a jump up by changing speed, so
-        one that only a take-off at one exact distance clears is not in reach.)"""
+        number of strides sooner. (The planner lines a jump up by one hop at another speed at
+        most, a few cm, so one that only a take-off at one exact distance clears is not in
+        reach.)"""
         gap = _widest(lambda w: Terrain("reach", 100.0, gaps=(Gap(50.0, w),)), self, 0.05)
         width = Reach.obstacle_width
         obstacle = _widest(
@@ -496,6 +500,8 @@ class _Controller:
         self.terrain, self.jumps, self.stride, self.foot = terrain, list(jumps), stride, foot
         self.rehearsal, self.lookahead, self.spares = rehearsal, lookahead, list(spares)
         self.foreseen: bool | None = None  # what the lookahead said of the jump just chosen
+        self.line_up: float | None = None  # m/s of the next hop where it lines a jump up
+        self.lined_up = 0  # hops off the cruise speed so far
         self.mode = "cruise"  # cruise | jump | recover
         self.held = 0  # hops on the cruise gait since it was last caught
         self.recovering = None
@@ -553,11 +559,15 @@ class _Controller:
                 action = self._fire(landing, k, jump.skill, jump.action, jump)
                 self.fired[-1].foreseen = self.foreseen
                 return action
+            if self.line_up is not None:
+                self.lined_up += 1
+                return self._cruise_hop(state, self.line_up)
         return self._cruise_hop(state)
 
-    def _cruise_hop(self, state) -> Action:
+    def _cruise_hop(self, state, speed: float | None = None) -> Action:
+        """A hop on the gait: at the cruise speed, or at ``speed`` m/s to line a jump up."""
         self.held += 1
-        return self.gaits.hop_at(self.cruise, state)
+        return self.gaits.hop_at(self.cruise if speed is None else speed, state)
 
     def _fire(self, landing: Landing, k: int, skill: str, action: list, jump=None) -> Action:
         return self._fire_at(landing.state, k, skill, action, jump)
@@ -637,7 +647,7 @@ class _Controller:
         the next landing: then the one that leaves the most room now. With a lookahead, the
         jump it foresees succeed instead (:meth:`_choose_foreseen`)."""
         x = state.foot_x
-        self.foreseen = None
+        self.foreseen = self.line_up = None
         ahead = [f for f in self.terrain.features if f.end > x]
         if not ahead or ahead[0].start - x > max(j.landing for j in self.jumps):
             return None
@@ -664,6 +674,28 @@ class _Controller:
         first the lookahead sees succeed from this very landing, recovery and all; where none
         does, a hop on, unless no jump would clear the feature from the next landing: then the
         one that leaves the most room now, unforeseen."""
+        jump = self._foresee(state, feature)
+        if jump is not None:
+            self.foreseen = True
+            return jump
+        x = state.foot_x
+        if hop_clear and self._best(x + self.stride, feature, spares=True)[1] is not None:
+            return None
+        # the last landing a cruise hop leaves a clearing jump from: a hop at another speed,
+        # where a jump is foreseen from the landing it makes
+        for dv in LINE_UP:
+            after = self.lookahead.hop(state, self.cruise + dv)
+            if after is not None and self._foresee(after, feature) is not None:
+                self.line_up = self.cruise + dv
+                return None
+        gamble = self._best(x, feature)[1]
+        self.foreseen = False if gamble is not None else None
+        return gamble
+
+    def _foresee(self, state, feature) -> Jump | None:
+        """Of the jumps (spares too) that clear ``feature`` from landing ``state``, most likely
+        first (by the nearest rehearsed take-off, then by all its rehearsals), the first the
+        lookahead sees succeed; None where none does."""
         x, e = state.foot_x, _off(self.gaits, self.cruise, state)
         ranked = sorted(
             self._clearing(x, feature, spares=True),
@@ -671,12 +703,8 @@ class _Controller:
         )
         for _, jump in ranked[:LOOKAHEAD_TRIES]:
             if self.lookahead.succeeds(state, jump):
-                self.foreseen = True
                 return jump
-        if hop_clear and self._best(x + self.stride, feature, spares=True)[1] is not None:
-            return None
-        self.foreseen = False if ranked else None
-        return self._best(x, feature)[1]
+        return None
 
 
 class Lookahead:
@@ -714,6 +742,20 @@ class Lookahead:
         ep = self.episode = sim.run(control, allow_body_contact=control.body_allowed)
         fired = control.fired[0] if control.fired else None
         return bool(control.failure is None and ep.completed and fired and fired.landing)
+
+    def hop(self, state, speed: float):
+        """The landing (its state) of one gait hop at ``speed`` m/s from landing ``state``;
+        None where it falls or lands off free ground."""
+        self.runs += 1
+        sim, gaits, foot = self.sim, self.way.gaits, self.way.morph.foot.length
+        sim.reset(np.asarray(state.qpos), np.asarray(state.qvel))
+        ep = sim.run(lambda landing, k: gaits.hop_at(speed, state) if landing is None else None)
+        if not ep.completed or not ep.landings:
+            return None
+        after = ep.landings[0].state
+        return (
+            after if self.terrain.free(after.foot_x - foot / 2, after.foot_x + foot / 2) else None
+        )
 
 
 def _side_room(jump: Jump, a: float, b: float, need: float) -> float:

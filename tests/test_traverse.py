@@ -13,6 +13,7 @@ from acrocur import report, terrain, traverse
 from acrocur.cli import cli
 from acrocur.experience_log import fetch
 from acrocur.run_folder import RunError
+from acrocur.simulator import Simulator
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +105,26 @@ def test_what_the_lookahead_foresees_is_what_then_happens_bit_for_bit(runway):
         ahead = [(L.state.qpos, L.state.qvel) for L in look.episode.landings]
         assert len(ahead) > 3  # the jump, its recovery and the cruise hops after it
         assert ahead == [(L.state.qpos, L.state.qvel) for L in landings[i + 1 : i + 1 + len(ahead)]]
+
+
+def test_a_line_up_hop_is_foreseen_where_it_lands_and_refused_into_a_gap(runway):
+    sim = Simulator(runway.morph, timestep=runway.timestep)
+    start = traverse.takeoffs(sim, runway.gaits, runway.cruise)[0]
+    sim.reset(*start[:2])
+    state = sim.physics.state()
+    flat = traverse.Lookahead(runway, terrain.Terrain("flat", 50.0))
+    lands = {dv: flat.hop(state, runway.cruise + dv).foot_x for dv in (-0.3, 0.0, 0.3)}
+    assert len(set(lands.values())) == 3  # m: a hop at another speed moves the landing
+
+    # the same hop, really taken, lands where it was foreseen
+    def one_hop(landing, k):
+        return runway.gaits.hop_at(runway.cruise, state) if k == 0 else None
+
+    sim.reset(*start[:2])
+    assert sim.run(one_hop).landings[0].state.foot_x == lands[0.0]
+    x = lands[0.0]
+    moat = terrain.Terrain("moat", 50.0, gaps=(terrain.Gap(x - 0.3, 0.6),))
+    assert traverse.Lookahead(runway, moat).hop(state, runway.cruise) is None
 
 
 def test_the_command_prints_one_json_document_and_refuses_bad_input(jumping_run, tmp_path):
