@@ -383,7 +383,8 @@ def traverse(run, terrain_file, seed, difficulty, write_terrain, lookahead, stro
     planner looks at the ground ahead, takes the hop-flips and hop-rolls whose rehearsed
     motion lands on free ground and clears what is in between, and fires the first of them
     that its lookahead (the body simulated ahead from this landing) sees succeed, recovery
-    and all; else it hops on. The traversal is logged as a trial of skill 'traverse'.
+    and all; else it hops on, at another speed where that lines a jump up. The traversal is
+    logged as a trial of skill 'traverse'.
 
     \b
     Example:
@@ -428,7 +429,7 @@ def traverse(run, terrain_file, seed, difficulty, write_terrain, lookahead, stro
         _emit_json(s)
     else:
         click.echo(
-            f"{terrain.name}: {len(terrain.gaps)} gaps, {len(terrain.obstacles)} obstacles, "
+            f"{terrain.name}: {terrain.counted()}, "
             f"finish at {terrain.length:.2f} m; cruise {s['cruise_speed']:.2f} m/s"
         )
         for i, j in enumerate(s["skills"], start=1):

@@ -93,6 +93,11 @@ class Terrain:
         kind, items = ("gap", self.gaps) if isinstance(f, Gap) else ("obstacle", self.obstacles)
         return f"{kind} {items.index(f) + 1} at {f.start:.2f}-{f.end:.2f} m"
 
+    def counted(self) -> str:
+        """Its features counted, as a sentence says them: "1 gap, 2 obstacles"."""
+        g, o = len(self.gaps), len(self.obstacles)
+        return f"{g} gap{'' if g == 1 else 's'}, {o} obstacle{'' if o == 1 else 's'}"
+
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"name": self.name, "length": self.length}
         if self.seed is not None:

@@ -6,9 +6,11 @@ feedback, ``gaits.py``). At each landing the planner looks at the ground ahead a
 its *jumps* — the hop-flip and hop-roll points of the run's models learned near that speed —
 fired from here would land on free ground and clear what is in between, with ``MARGIN`` to
 spare. Its **lookahead** (:class:`Lookahead`) then simulates them from this very landing, the
-likeliest first, and the planner fires the first it sees succeed, recovery and all; where none
-does it hops on while a jump still clears the feature from the next landing, and at the last
-such landing lines one up with a hop at another speed (``LINE_UP``). The recovery that
+likeliest first, and the planner fires the first it sees succeed, recovery and all. Where none
+does it hops on, and lines the next jump up: from ``LINE_HOPS`` hops before the feature's
+take-offs it tries the next hop at other speeds (``LINE_UP``) and takes one from whose landing
+a jump is foreseen to succeed, else one whose landings lead nearest to a take-off that clears
+the feature (the cruise speed where that one does). The recovery that
 skill was learned with then hops on, ramping back to the cruise speed. Where nothing is in the
 way it hops on. (Without the lookahead, ``run(..., lookahead=False)``, it fires the jump that
 succeeded most in its rehearsals of those likely to succeed from here, unless a hop on leaves
@@ -87,9 +89,17 @@ NEAREST = 1  # rehearsals a jump's chance from a take-off is read from
 RECOVERY_MOST = 60  # recovery hops a rehearsal waits for the cruise gait at most
 SETTLE_HOPS = 3  # gait hops a rehearsal goes on for after its recovery holds the cruise gait
 MAX_HOPS = 800  # landings a traversal may take
-LOOKAHEAD_TRIES = 48  # jumps the lookahead simulates from one landing at most
-# m/s off the cruise speed of the hops that line a jump up, tried in this order
-LINE_UP = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3)
+LOOKAHEAD_TRIES = 100  # jumps the lookahead simulates from one landing at most
+# m/s off the cruise speed of the hops that line a jump up, tried in this order. On C1 one hop
+# at cruise -0.5 / +0.5 m/s lands 0.12 m short / 0.08 m further than one at the cruise speed.
+LINE_UP = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.4, -0.4, 0.5, -0.5)
+LINE_HOPS = 4  # hops before a feature's take-offs the planner starts lining a jump up
+# m: the range of take-offs some jump must clear a feature from for it to be in reach: what
+# the landings of one hop at the speeds of LINE_UP span (C1: -0.12 to +0.08 m), so that the
+# planner has as many take-offs to try there. (On C1 a window of 0.10 m reaches gaps of
+# 1.45 m and obstacles of 0.34 m, and 85 of 100 medium courses were crossed; 0.20 m reaches
+# 1.35 m and 0.30 m, and 97 were.)
+LINE_WINDOW = 0.20
 REHEARSALS = 5  # version of the rehearsal: a kept file of another is made again
 TRAVERSE_DIR = "traverse"
 # Traversals are logged with trial ids and batch numbers from here, above any curriculum's, so
@@ -159,16 +169,16 @@ class Runway:
     def reach(self) -> Reach:
         """The widest gap and the highest obstacle (``Reach.obstacle_width`` wide) that some
         jump clears, with its margins, from wherever the cruise hops put the landing before
-        it: at every distance of a stride's range, some jump fired from there or a whole
-        number of strides sooner. (The planner lines a jump up by one hop at another speed at
-        most, a few cm, so one that only a take-off at one exact distance clears is not in
-        reach.)"""
+        it, once lined up: the jumps clear it from ``LINE_WINDOW`` of take-offs at least.
+        (Hops at other speeds put a landing anywhere in a stride's range; the window leaves a
+        few landings of them to try the jumps from.)"""
         gap = _widest(lambda w: Terrain("reach", 100.0, gaps=(Gap(50.0, w),)), self, 0.05)
         width = Reach.obstacle_width
         obstacle = _widest(
             lambda h: Terrain("reach", 100.0, obstacles=(Obstacle(50.0, width, h),)), self, 0.02
         )
-        spacing = max((j.settled for j in self.jumps), default=0.0) + HOLD * self.stride + 1.0
+        run_up = (HOLD + LINE_HOPS) * self.stride + 1.0
+        spacing = max((j.settled for j in self.jumps), default=0.0) + run_up
         return Reach(round(gap, 2), round(obstacle, 2), width, spacing=round(spacing, 1))
 
     def planner(self, terrain: Terrain, start=None, *, lookahead: bool = False) -> _Controller:
@@ -188,16 +198,10 @@ class Runway:
         )
 
     def clears(self, terrain: Terrain) -> bool:
-        """Whether some jump clears ``terrain``'s one feature from every distance of a
-        stride's range before it (see :meth:`reach`)."""
+        """Whether the jumps clear ``terrain``'s one feature from ``LINE_WINDOW`` of take-offs
+        (see :meth:`reach`)."""
         control = self.planner(terrain)
-        feature = terrain.features[0]
-        longest = max(j.landing for j in self.jumps)
-        for offset in np.arange(0.0, self.stride, BIN):
-            xs = feature.start - offset - self.stride * np.arange(int(longest / self.stride) + 2)
-            if not any(control._best(x, feature)[1] is not None for x in xs):
-                return False
-        return True
+        return len(control._take_offs(terrain.features[0], spares=False)) * BIN >= LINE_WINDOW
 
 
 def _widest(make, way: Runway, step: float) -> float:
@@ -502,6 +506,7 @@ class _Controller:
         self.foreseen: bool | None = None  # what the lookahead said of the jump just chosen
         self.line_up: float | None = None  # m/s of the next hop where it lines a jump up
         self.lined_up = 0  # hops off the cruise speed so far
+        self._windows: dict[tuple, np.ndarray] = {}  # take-offs clearing a feature (_take_offs)
         self.mode = "cruise"  # cruise | jump | recover
         self.held = 0  # hops on the cruise gait since it was last caught
         self.recovering = None
@@ -649,11 +654,14 @@ class _Controller:
         x = state.foot_x
         self.foreseen = self.line_up = None
         ahead = [f for f in self.terrain.features if f.end > x]
+        if self.lookahead is not None:
+            longest = max(j.landing for j in self.jumps + self.spares)
+            if not ahead or ahead[0].start - x > longest + LINE_HOPS * self.stride:
+                return None
+            return self._choose_foreseen(state, ahead[0])
         if not ahead or ahead[0].start - x > max(j.landing for j in self.jumps):
             return None
         hop_clear = self.terrain.free(x, x + self.stride + self.foot / 2 + MARGIN)
-        if self.lookahead is not None:
-            return self._choose_foreseen(state, ahead[0], hop_clear)
         room, jump = self._best(x, ahead[0], _off(self.gaits, self.cruise, state))
         if jump is None:
             # none likely from here: wait a hop, unless no jump would clear it from there (or
@@ -668,29 +676,62 @@ class _Controller:
             return None
         return jump
 
-    def _choose_foreseen(self, state, feature, hop_clear: bool) -> Jump | None:
-        """:meth:`_choose` with a forward model: of the jumps that clear ``feature`` from here,
-        most likely first (by the nearest rehearsed take-off, then by all its rehearsals), the
-        first the lookahead sees succeed from this very landing, recovery and all; where none
-        does, a hop on, unless no jump would clear the feature from the next landing: then the
-        one that leaves the most room now, unforeseen."""
+    def _choose_foreseen(self, state, feature) -> Jump | None:
+        """:meth:`_choose` with a forward model, from ``LINE_HOPS`` hops before the first
+        take-off that clears ``feature``: the jump the lookahead sees succeed from here
+        (:meth:`_foresee`); else a hop on, at the cruise speed or another (``LINE_UP``), where
+        one is foreseen from the landing that hop makes; else the hop whose landing leads, a
+        stride a hop, nearest to a take-off that clears it (the cruise speed where that is one
+        already); else, past them all, the jump that leaves the most room now, unforeseen.
+        A hop at another speed is said in ``self.line_up``."""
         jump = self._foresee(state, feature)
         if jump is not None:
             self.foreseen = True
             return jump
-        x = state.foot_x
-        if hop_clear and self._best(x + self.stride, feature, spares=True)[1] is not None:
-            return None
-        # the last landing a cruise hop leaves a clearing jump from: a hop at another speed,
-        # where a jump is foreseen from the landing it makes
-        for dv in LINE_UP:
-            after = self.lookahead.hop(state, self.cruise + dv)
-            if after is not None and self._foresee(after, feature) is not None:
-                self.line_up = self.cruise + dv
+        aim = {}
+        for dv in (0.0, *LINE_UP):
+            landings, fell = self.lookahead.hop(state, self.cruise + dv, then=LINE_HOPS + 1)
+            if not landings:
+                continue
+            if fell and landings[-1].foot_x < feature.start - 2 * self.stride:
+                continue  # it throws the gait off, well before the feature
+            if self._foresee(landings[0], feature) is not None:
+                self.line_up = self.cruise + dv if dv else None
                 return None
-        gamble = self._best(x, feature)[1]
+            aim[dv] = self._aim(landings[1:], feature)
+        if aim and min(aim.values()) < math.inf:
+            best = min(aim, key=lambda v: (aim[v], abs(v)))
+            # off the cruise speed only where that leads nearer by a bin at least
+            if aim[best] < aim.get(0.0, math.inf) - BIN:
+                self.line_up = self.cruise + best
+            return None
+        gamble = self._best(state.foot_x, feature)[1]
         self.foreseen = False if gamble is not None else None
         return gamble
+
+    def _take_offs(self, feature, spares: bool = True) -> np.ndarray:
+        """x (m, every ``BIN``) of the take-offs from which some jump (with ``spares``, spares
+        too) clears ``feature``."""
+        key = (feature.start, feature.end, spares)
+        if key not in self._windows:
+            pool = self.jumps + self.spares if spares else self.jumps
+            longest = max(j.landing for j in pool)
+            xs = feature.start - longest - MARGIN + BIN * np.arange(int(longest / BIN) + 1)
+            clear = [x for x in xs if next(self._clearing(x, feature, spares), None)]
+            self._windows[key] = np.array(clear)
+        return self._windows[key]
+
+    def _aim(self, landings: list, feature) -> float:
+        """m from the nearest of ``landings`` (states) short of a take-off that clears
+        ``feature`` to the first such take-off ahead of it; 0 where one is such a take-off,
+        inf where all are past them."""
+        good = self._take_offs(feature)
+        best = math.inf
+        for L in landings:
+            ahead = good[good >= L.foot_x - BIN / 2]
+            if ahead.size:
+                best = min(best, max(0.0, float(ahead[0] - L.foot_x) - BIN / 2))
+        return best
 
     def _foresee(self, state, feature) -> Jump | None:
         """Of the jumps (spares too) that clear ``feature`` from landing ``state``, most likely
@@ -721,7 +762,7 @@ class Lookahead:
     def __init__(self, way: Runway, terrain: Terrain):
         self.way, self.terrain = way, terrain
         self.sim = Simulator(way.morph, timestep=way.timestep, terrain=terrain)
-        self.runs = 0  # jumps simulated so far
+        self.runs = 0  # jumps and hops simulated so far
         self.episode: Episode | None = None  # the last one simulated
 
     def succeeds(self, state, jump: Jump) -> bool:
@@ -743,19 +784,31 @@ class Lookahead:
         fired = control.fired[0] if control.fired else None
         return bool(control.failure is None and ep.completed and fired and fired.landing)
 
-    def hop(self, state, speed: float):
-        """The landing (its state) of one gait hop at ``speed`` m/s from landing ``state``;
-        None where it falls or lands off free ground."""
+    def hop(self, state, speed: float, then: int = 0) -> tuple[list, bool]:
+        """(landings, whether they ended in a fall): the landings (their states) of one gait
+        hop at ``speed`` m/s from landing ``state`` and ``then`` cruise hops after it, up to
+        the first that falls or lands off free ground (and without that one)."""
         self.runs += 1
         sim, gaits, foot = self.sim, self.way.gaits, self.way.morph.foot.length
         sim.reset(np.asarray(state.qpos), np.asarray(state.qvel))
-        ep = sim.run(lambda landing, k: gaits.hop_at(speed, state) if landing is None else None)
-        if not ep.completed or not ep.landings:
-            return None
-        after = ep.landings[0].state
-        return (
-            after if self.terrain.free(after.foot_x - foot / 2, after.foot_x + foot / 2) else None
-        )
+        free = self.terrain.free
+
+        def hops(landing, k):
+            if landing is None:
+                return gaits.hop_at(speed, state)
+            x = landing.state.foot_x
+            if k > then or not free(x - foot / 2, x + foot / 2):
+                return None
+            return gaits.hop_at(self.way.cruise, landing.state)
+
+        ep = sim.run(hops)
+        out = []
+        for landing in ep.landings:
+            x = landing.state.foot_x
+            if not free(x - foot / 2, x + foot / 2):
+                break
+            out.append(landing.state)
+        return out, not ep.completed
 
 
 def _side_room(jump: Jump, a: float, b: float, need: float) -> float:
@@ -840,8 +893,9 @@ def run(
         "reason": failure or "crossed",
         "landings": len(ep.landings),
         "sim_time": round(ep.time, 3),
-        # jumps the planner simulated ahead to choose its own
-        "foreseen_jumps": control.lookahead.runs if control.lookahead else 0,
+        # jumps and line-up hops the planner simulated ahead to choose its own
+        "lookahead_runs": control.lookahead.runs if control.lookahead else 0,
+        "line_up_hops": control.lined_up,  # hops off the cruise speed, to line a jump up
     }
     crossed = sum(1 for f in terrain.features if f.end < distance)
     spec = TrialSpec(

@@ -139,7 +139,7 @@ def _traversal(run: Path, morph, pictures: Path) -> list[str]:
     return [
         "## traverse",
         "",
-        f"A random medium terrain ({len(course.gaps)} gaps, {len(course.obstacles)} obstacles"
+        f"A random medium terrain ({course.counted()}"
         f" over {course.length:.0f} m) crossed by the planner at {way.cruise:.2f} m/s, one panel"
         f" a jump. Its jumps reach gaps of {reach.gap:.2f} m and obstacles of {reach.obstacle:.2f}"
         " m; how often it crosses: docs/terrain.md.",

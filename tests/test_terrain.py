@@ -4,6 +4,7 @@ jump over a feature (with jumps made here; the traversals of a learned run: test
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -156,3 +157,23 @@ def test_the_planner_clears_an_obstacle_only_below_the_flight():
     p = _planner(course, [low, high])
     take_off = 10.1 - 1.0  # the obstacle under the flight's middle
     assert p._room(low, take_off) < 0 < p._room(high, take_off)
+
+
+def test_the_planner_lines_a_jump_up_toward_the_take_offs_that_clear_a_feature():
+    course = T.Terrain("t", 30.0, (T.Gap(10.0, 1.2),))
+    gap = course.gaps[0]
+    p = _planner(course, [_jump(2.0)])
+    window = p._take_offs(gap, spares=False)
+    # from its landing's heel past the gap (about 9.45 m) to its toe short of it (about 9.75 m)
+    assert 9.40 < window.min() < 9.55 and 9.65 < window.max() < 9.80
+    assert np.allclose(np.diff(window), BIN)  # one range, every bin
+    landings = [SimpleNamespace(foot_x=x) for x in (9.0, 9.3)]  # short of it: how far short
+    assert p._aim(landings, gap) == pytest.approx(window.min() - 9.3 - BIN / 2)
+    assert p._aim([SimpleNamespace(foot_x=9.6)], gap) == 0.0  # in it
+    assert p._aim([SimpleNamespace(foot_x=x) for x in (9.9, 10.3)], gap) == math.inf  # past it
+
+
+def test_terrain_counts_its_features_as_a_sentence_says_them():
+    assert T.Terrain("t", 9.0, (T.Gap(3.0, 1.0),)).counted() == "1 gap, 0 obstacles"
+    two = T.Terrain("t", 9.0, obstacles=(T.Obstacle(3.0, 0.2, 0.1), T.Obstacle(6.0, 0.2, 0.1)))
+    assert two.counted() == "0 gaps, 2 obstacles"

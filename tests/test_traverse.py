@@ -91,7 +91,7 @@ def test_what_the_lookahead_foresees_is_what_then_happens_bit_for_bit(runway):
     result = traverse.run(runway, course)
     fired = result.summary["skills"]
     assert fired and all(j["foreseen"] for j in fired), result.summary
-    assert result.summary["foreseen_jumps"] >= len(fired)
+    assert result.summary["lookahead_runs"] >= len(fired)
     landings = result.episode.landings
     look = traverse.Lookahead(runway, course)
     by_trial = {j.trial_id: j for j in runway.jumps + runway.spares}
@@ -113,7 +113,7 @@ def test_a_line_up_hop_is_foreseen_where_it_lands_and_refused_into_a_gap(runway)
     sim.reset(*start[:2])
     state = sim.physics.state()
     flat = traverse.Lookahead(runway, terrain.Terrain("flat", 50.0))
-    lands = {dv: flat.hop(state, runway.cruise + dv).foot_x for dv in (-0.3, 0.0, 0.3)}
+    lands = {dv: flat.hop(state, runway.cruise + dv)[0][0].foot_x for dv in (-0.3, 0.0, 0.3)}
     assert len(set(lands.values())) == 3  # m: a hop at another speed moves the landing
 
     # the same hop, really taken, lands where it was foreseen
@@ -124,7 +124,11 @@ def test_a_line_up_hop_is_foreseen_where_it_lands_and_refused_into_a_gap(runway)
     assert sim.run(one_hop).landings[0].state.foot_x == lands[0.0]
     x = lands[0.0]
     moat = terrain.Terrain("moat", 50.0, gaps=(terrain.Gap(x - 0.3, 0.6),))
-    assert traverse.Lookahead(runway, moat).hop(state, runway.cruise) is None
+    assert traverse.Lookahead(runway, moat).hop(state, runway.cruise) == ([], False)
+    # and the cruise hops after it, a stride apart
+    landings, fell = flat.hop(state, runway.cruise, then=3)
+    assert len(landings) == 4 and not fell
+    assert landings[0].foot_x == lands[0.0]
 
 
 def test_the_command_prints_one_json_document_and_refuses_bad_input(jumping_run, tmp_path):
