@@ -680,10 +680,11 @@ class _Controller:
         """:meth:`_choose` with a forward model, from ``LINE_HOPS`` hops before the first
         take-off that clears ``feature``: the jump the lookahead sees succeed from here
         (:meth:`_foresee`); else a hop on, at the cruise speed or another (``LINE_UP``), where
-        one is foreseen from the landing that hop makes; else the hop whose landing leads, a
-        stride a hop, nearest to a take-off that clears it (the cruise speed where that is one
-        already); else, past them all, the jump that leaves the most room now, unforeseen.
-        A hop at another speed is said in ``self.line_up``."""
+        one is foreseen from the landing that hop makes; else the hop whose landings (it and
+        the cruise hops after it, simulated) come nearest short of a take-off that clears the
+        feature, at the cruise speed unless another comes nearer by a ``BIN``; else, past them
+        all, the jump that leaves the most room now, unforeseen. A hop at another speed is
+        said in ``self.line_up``."""
         jump = self._foresee(state, feature)
         if jump is not None:
             self.foreseen = True
