@@ -507,6 +507,9 @@ class _Controller:
         self.line_up: float | None = None  # m/s of the next hop where it lines a jump up
         self.lined_up = 0  # hops off the cruise speed so far
         self._windows: dict[tuple, np.ndarray] = {}  # take-offs clearing a feature (_take_offs)
+        # ((qpos, qvel), jump): the landing the next hop makes, as the lookahead saw it, and the
+        # jump it foresaw succeed from there; fired there without simulating it again
+        self._planned: tuple[tuple, Jump] | None = None
         self.mode = "cruise"  # cruise | jump | recover
         self.held = 0  # hops on the cruise gait since it was last caught
         self.recovering = None
@@ -589,8 +592,7 @@ class _Controller:
         """Where a landing with the foot's centre at x (m) is not all on free ground, heel to
         toe ("in gap 1 at …", "on obstacle 2 at …"); None where it is. (A gap is drawn, not
         carved: ``model._add_terrain``. A foot any of whose sole is over one falls in.)"""
-        heel, toe = x - self.foot / 2, x + self.foot / 2
-        if self.terrain.free(heel, toe):
+        if _foot_free(self.terrain, x, self.foot):
             return None
         where = self.terrain.feature_at(x, margin=self.foot / 2)
         return ("in " if where.startswith("gap") else "on ") + where
@@ -616,15 +618,13 @@ class _Controller:
                 room = min(room, lowest - need)
         return room
 
-    def _best(
-        self, x: float, crossing, e: np.ndarray | None = None, spares: bool = False
-    ) -> tuple[float, Jump | None]:
+    def _best(self, x: float, crossing, e: np.ndarray | None = None) -> tuple[float, Jump | None]:
         """(room, jump) of the jump to fire at x (m) that lands beyond the feature
         ``crossing`` with room to spare: with ``e`` (the take-off landing off the cruise gait),
         of those ``LIKELY`` to succeed from there the one that succeeded most in its
-        rehearsals; without, the one leaving the most room. ``spares``: of the spares too."""
+        rehearsals; without, the one leaving the most room."""
         best: tuple[tuple, float, Jump | None] = ((-math.inf,), -math.inf, None)
-        for room, j in self._clearing(x, crossing, spares):
+        for room, j in self._clearing(x, crossing):
             if e is not None and j.likely(e) < LIKELY:
                 continue
             rank = (j.share, room) if e is not None else (room,)
@@ -685,7 +685,11 @@ class _Controller:
         feature, at the cruise speed unless another comes nearer by a ``BIN``; else, past them
         all, the jump that leaves the most room now, unforeseen. A hop at another speed is
         said in ``self.line_up``."""
-        jump = self._foresee(state, feature)
+        planned, self._planned = self._planned, None
+        if planned is not None and planned[0] == (state.qpos, state.qvel):
+            jump = planned[1]  # deterministic: what it foresaw from here a landing ago
+        else:
+            jump = self._foresee(state, feature)
         if jump is not None:
             self.foreseen = True
             return jump
@@ -696,7 +700,9 @@ class _Controller:
                 continue
             if fell and landings[-1].foot_x < feature.start - 2 * self.stride:
                 continue  # it throws the gait off, well before the feature
-            if self._foresee(landings[0], feature) is not None:
+            ahead = self._foresee(landings[0], feature)
+            if ahead is not None:
+                self._planned = ((landings[0].qpos, landings[0].qvel), ahead)
                 self.line_up = self.cruise + dv if dv else None
                 return None
             aim[dv] = self._aim(landings[1:], feature)
@@ -792,24 +798,27 @@ class Lookahead:
         self.runs += 1
         sim, gaits, foot = self.sim, self.way.gaits, self.way.morph.foot.length
         sim.reset(np.asarray(state.qpos), np.asarray(state.qvel))
-        free = self.terrain.free
+
+        def free(landing) -> bool:
+            return _foot_free(self.terrain, landing.state.foot_x, foot)
 
         def hops(landing, k):
             if landing is None:
                 return gaits.hop_at(speed, state)
-            x = landing.state.foot_x
-            if k > then or not free(x - foot / 2, x + foot / 2):
+            if k > then or not free(landing):
                 return None
             return gaits.hop_at(self.way.cruise, landing.state)
 
         ep = sim.run(hops)
-        out = []
-        for landing in ep.landings:
-            x = landing.state.foot_x
-            if not free(x - foot / 2, x + foot / 2):
-                break
-            out.append(landing.state)
-        return out, not ep.completed
+        landings = ep.landings
+        if landings and not free(landings[-1]):  # only the last: the hops stop there
+            landings = landings[:-1]
+        return [L.state for L in landings], not ep.completed
+
+
+def _foot_free(terrain: Terrain, x: float, foot: float) -> bool:
+    """Whether a foot ``foot`` m long, its centre at x (m), lies wholly on free ground."""
+    return terrain.free(x - foot / 2, x + foot / 2)
 
 
 def _side_room(jump: Jump, a: float, b: float, need: float) -> float:
