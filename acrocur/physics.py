@@ -120,6 +120,11 @@ class Physics:
         )[:, 2 + n :]
         self._qpos, self._qvel = self.data.qpos, self.data.qvel
         self._warnings = self.data.warning.number
+        # where every sensor's history keeps the index of its newest sample
+        self._cursors = np.array(
+            [adr + 1 for adr in m.sensor_historyadr if adr >= 0], dtype=np.intp
+        )
+        assert (m.sensor_history[m.sensor_historyadr >= 0, 0] == n).all(), "histories differ"
         # history address and qpos / qvel index of every joint's state sensors
         self._state_hist = []
         for j in range(m.njnt):
@@ -223,12 +228,18 @@ class Physics:
 
     def rewind(self, back: int, time: float) -> None:
         """Set the state to the one the step ``back`` steps before the newest started from
-        (``back`` < history size), at ``time``: exact, from the state sensors' history."""
+        (``back`` < history size), at ``time``: exact, from the state sensors' history.
+
+        Every sensor's history is rewound with it, to end at the sample before that state's:
+        MuJoCo records a sample only at a time later than its newest, so left as it was, the
+        steps up to the old newest time would go unrecorded and their samples read as the
+        stale ones of the steps undone."""
         n, h = self.history_size, self._history
         for pos_adr, q, vel_adr, v in self._state_hist:
             i = (int(h[pos_adr + 1]) - back) % n
             self._qpos[q] = h[pos_adr + 2 + n + i]
             self._qvel[v] = h[vel_adr + 2 + n + i]
+        h[self._cursors] = (h[self._cursors] - (back + 1)) % n
         self.data.time = time
 
     def foot_x_ago(self, back: int) -> float:
