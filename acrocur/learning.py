@@ -137,6 +137,14 @@ def plan_run(
             skills=tuple(e.name for e in select(plan, skills)),
             plan=tuple(plan_as_dicts(plan)),
         )
+    firm = config.morphology.contact.timeconst
+    if firm < 2 * config.timestep:
+        # MuJoCo would take 2 × the time step instead, silently: a softer ground than asked
+        raise RunError(
+            f"{config.morphology.source or config.morphology.name}: field contact.timeconst "
+            f"({firm} s) must be at least twice the time step ({config.timestep} s); raise it "
+            f"or give a smaller --timestep"
+        )
     entries = select(plan, config.skills)
     rounds, least = config.budget_rounds, 3 * len(entries)
     if len(rounds) == 1 and config.trials < least:

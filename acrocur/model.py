@@ -83,7 +83,10 @@ def build_spec(
     leg_b.add_joint(name=ROOT_X, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
     leg_b.add_joint(name=ROOT_Z, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
     leg_b.add_joint(name=ROOT_ROT, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0])
-    _capsule(leg_b, LEG, (0, 0, 0), (0, 0, leg.length), leg.radius, leg.mass, morph)
+    # The leg's capsule rests on the foot: its lower sphere is centred one radius above the
+    # ankle point, so a foot pressed into the ground keeps the leg clear of it (centred at the
+    # ankle point, the leg reached 10 mm above C1's sole, and firm landings touched it down).
+    _capsule(leg_b, LEG, (0, 0, leg.radius), (0, 0, leg.length), leg.radius, leg.mass, morph)
     leg_b.add_site(name=SITE_ANKLE, pos=[0, 0, 0], size=[leg.radius, 0, 0])
 
     body_b = leg_b.add_body(name=BODY, pos=[0, 0, leg.length])
@@ -186,16 +189,21 @@ def _add_ground_pairs(spec: mujoco.MjSpec, morph: Morphology) -> None:
     Explicit pairs instead of contype/conaffinity bits: with no geom left for it, MuJoCo's broad
     phase (a sort and a filter of every geom pair, 0.3 µs of a 4.5 µs step here) does not run."""
     for geom in FIGURE_GEOMS:
-        _pair(spec, GROUND, geom, morph.contact.friction)
+        _pair(spec, GROUND, geom, morph)
 
 
-def _pair(spec: mujoco.MjSpec, world_geom: str, geom: str, friction: float) -> None:
+def _pair(spec: mujoco.MjSpec, world_geom: str, geom: str, morph: Morphology) -> None:
+    """One contact pair, as firm as the body file's ``contact.timeconst`` (MuJoCo's solref,
+    critically damped; MuJoCo takes at least twice the time step, ``learning.plan_run``
+    refuses less)."""
+    f = morph.contact.friction
     spec.add_pair(
         name=f"{world_geom}_{geom}",
         geomname1=world_geom,
         geomname2=geom,
         condim=3,
-        friction=[friction, friction, 0.005, 0.0001, 0.0001],  # slide twice, spin, roll twice
+        friction=[f, f, 0.005, 0.0001, 0.0001],  # slide twice, spin, roll twice
+        solref=[morph.contact.timeconst, 1.0],
     )
 
 
@@ -234,7 +242,7 @@ def _add_terrain(spec: mujoco.MjSpec, morph: Morphology, terrain: Terrain) -> No
             rgba=[0.55, 0.42, 0.32, 1],
         )
         for geom in FIGURE_GEOMS:
-            _pair(spec, name, geom, f)
+            _pair(spec, name, geom, morph)
 
 
 def _add_pd_actuators(spec: mujoco.MjSpec) -> None:

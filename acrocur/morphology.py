@@ -1,7 +1,7 @@
 """Bodies: the acrobot's proportions, read from a TOML file and checked field by field.
 
 A morphology file (``morphologies/c1.toml`` is the canonical one) has the sections of
-:data:`SCHEMA`. Every field is required unless the schema says it is optional, unknown fields
+:data:`SCHEMA`. Every field is required unless the schema gives it a default, unknown fields
 are refused, and a bad value names the file and the field. The code names no body: C1–C5 are
 just the files shipped in ``morphologies/``.
 """
@@ -16,6 +16,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+# s: the ground contacts' time constant (MuJoCo's solref) where a body file gives none. With
+# MuJoCo's default of 0.02 s, C1 dropped upright at 4 m/s sank 28.5 mm into the ground and its
+# leg touched down; at 0.002 s, at most 2.2 mm up to 5 m/s (docs/morphologies.md, "The ground").
+FIRM_GROUND = 0.002
+
 
 class MorphologyError(ValueError):
     """A body file or name that cannot be used; the message names the file and the field."""
@@ -28,7 +33,7 @@ class Field:
     unit: str
     doc: str
     kind: str = "positive"  # positive | nonnegative | real | range
-    optional: bool = False
+    default: float | None = None  # the value of a field left out; None: the field is required
 
 
 # section -> field -> Field. Sections marked optional below may be left out whole.
@@ -63,6 +68,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "contact": {
         "friction": Field("1", "sliding friction coefficient with the ground"),
+        "timeconst": Field(
+            "s",
+            "time constant of the ground's contacts (MuJoCo solref); smaller is firmer",
+            default=FIRM_GROUND,
+        ),
     },
 }
 OPTIONAL_SECTIONS = {"ankle"}
@@ -101,6 +111,7 @@ class Ankle:
 @dataclass(frozen=True)
 class Contact:
     friction: float
+    timeconst: float = FIRM_GROUND  # s, the ground contacts' solref time constant
 
 
 @dataclass(frozen=True)
@@ -253,6 +264,9 @@ def _check_section(values: Any, section: str, fields: dict[str, Field], source: 
     for key, spec in fields.items():
         where = f"{source}: field {section}.{key}"
         if key not in values:
+            if spec.default is not None:
+                checked[key] = spec.default
+                continue
             raise MorphologyError(f"{where} is missing ({spec.unit}, {spec.doc})")
         checked[key] = _check_value(values[key], spec, where)
     return checked

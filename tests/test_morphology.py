@@ -78,7 +78,7 @@ def test_bad_body_files_name_the_file_and_field(tmp_path, c1, old, new, message)
 
 
 def test_a_missing_section_is_named(tmp_path, c1):
-    path = _edited(tmp_path, c1, "[contact]\nfriction = 1.0", "")
+    path = _edited(tmp_path, c1, "[contact]\nfriction = 1.0\ntimeconst = 0.002", "")
     with pytest.raises(MorphologyError, match=r"section \[contact\] is missing"):
         morphology.load_file(path)
 
