@@ -60,19 +60,19 @@ class Flip(Skill):
         )
 
     def seed_action(self) -> Action:
-        """A stiff brief lean, a slow soft fold forward that tips the figure back, a hard swing of
-        the body back that throws it up and round, the body thrown forward again to turn the
-        legs under, and a firm hold for the landing: a 1.36 m flip on C1 (peak 1.31 m). The
-        first achieve success, on seed 1, from the seed made for a 200 N·m hip by a short
-        search from rest, which turns twice with the 600 N·m hip (see docs/decisions.md)."""
+        """A stiff brief lean back, a slow soft fold forward that tips the figure back, a hard
+        swing of the body back that throws it up and round, the body thrown forward again to
+        turn the legs under, and a firm hold for the landing: a 1.33 m flip on C1 (peak 1.98 m)
+        that recovers. The first achieve success of C1 (seed 1) on the firm ground, from the
+        soft ground's seed, which turns 2.5 times there and falls (docs/decisions.md)."""
         t, kp = self.tau, self._kp
         return Action(
             (
-                Piece(round(0.1188 * t, 4), -0.2387, round(kp(23.23), 2)),
-                Piece(round(1.5567 * t, 4), 1.9885, round(kp(5.311), 2)),
-                Piece(round(1.6744 * t, 4), -2.3674, round(kp(56.18), 2)),
-                Piece(round(2.1648 * t, 4), 1.5369, round(kp(53.38), 2)),
-                Piece(0.0, 1.0435, round(kp(56.83), 2)),
+                Piece(round(0.6573 * t, 4), -0.389, round(kp(40.39), 2)),
+                Piece(round(1.4757 * t, 4), 2.4677, round(kp(6.78), 2)),
+                Piece(round(1.6364 * t, 4), -1.2629, round(kp(41.51), 2)),
+                Piece(round(2.3756 * t, 4), 0.9046, round(kp(59.67), 2)),
+                Piece(0.0, 1.1156, round(kp(44.42), 2)),
             )
         )
 

@@ -57,9 +57,10 @@ class HopRoll(FromHop):
     def seed_action(self) -> Action:
         """A stiff fold forward (the body down in front); a soft pull back past straight,
         which vaults the leg over the planted body; a soft fold for the landing; a stiff hold
-        the other way. A forward roll of 0.86 m (peak 1.31 m) from a 1.0 m/s gait on C1,
-        1.16 m from 1.5 m/s (a short CMA-ES search over hops on the gait at five speeds with
-        C1's 600 N·m hip, see docs/decisions.md)."""
+        the other way. A forward roll of 0.86 m (peak 1.31 m) from a 1.0 m/s gait on C1 on the
+        soft ground it was made on (a short CMA-ES search over hops on the gait at five speeds
+        with C1's 600 N·m hip, see docs/decisions.md); on the firm ground it turns 4.9 rad of
+        the 2π and falls short, and C1's achieve (seed 1) found a roll 28 trials from it."""
         t, kp = self.tau, self._kp
         return Action(
             (
