@@ -12,7 +12,8 @@ durations, every piece's target angle and log-stiffness; s, rad, log N·m/rad). 
 gain K of (A, B) gives the hop that pulls a landing back toward the gait: p = p* − K (e − e*).
 
 The library has one gait every ``GRID`` m/s: the hop model's own gaits over its verified
-range (hopped from rest until they settle), and faster ones found by continuation from the
+range (hopped from rest until they settle, or solved for near where they got to), gaps
+between them continued from a neighbour, and faster ones found by continuation from the
 fastest of those (a fixed point solved at v + GRID from the one at v, the step halved where
 that fails) up to ``FAST_TOP``: a flip lands at 2.5–3 m/s, faster than any hop the hop skill
 learns. Measured on C1 (seed 1):
@@ -298,27 +299,46 @@ class GaitFinder:
 
 
 def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
-    """The gait library of a run's hop model (a ChainModel of speed), up to ``top`` m/s."""
+    """The gait library of a run's hop model (a ChainModel of speed), up to ``top`` m/s.
+
+    Every ``GRID`` m/s of the hop model's verified range: its own gait where it settles to a
+    fixed point in ``SETTLE_HOPS`` hops, else the fixed point solved near where it got to (on
+    the firm ground most of C1's gaits are still drifting 0.02-0.05 after 30 hops); a speed
+    between two found whose gait falls or solves to none, continued from the nearer of them.
+    Faster ones by continuation from the fastest of those."""
     finder = GaitFinder(sim, hop)
     lo, hi = hop.verified
+    grid = [float(v) for v in np.round(np.arange(math.ceil(lo / GRID) * GRID, hi + 1e-9, GRID), 2)]
     found: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    last = None  # (base, e, p, v) of the fastest learned gait
-    for v in np.round(np.arange(math.ceil(lo / GRID) * GRID, hi + 1e-9, GRID), 2):
+    bases: dict[float, FigureState] = {}
+    for v in grid:
         try:
-            got = finder.learned(float(v))
-            if got is None:
+            got = finder.learned(v)
+        except ArithmeticError:
+            continue  # fell in the hop after it settled
+        if got is None:
+            continue
+        base, e0, p0, residual = got
+        if residual > FIXED_POINT_TOLERANCE:  # not settled: its fixed point near there
+            solved = finder.solve(base, e0, p0, v)
+            if solved is None:
                 continue
-            base, e0, p0, residual = got
-            if residual > FIXED_POINT_TOLERANCE:
-                continue  # settled into a cycle of two or more hops, not one
-            *_, K = finder.linearise(base, e0, p0)
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
-            continue  # no landing, or no stabilising gain: not a gait to hold
-        found[float(v)] = (e0, p0, K)
-        last = (base, e0, p0, float(v))
-    if last is None:
+            e0, p0 = solved
+        if (K := _gain(finder, base, e0, p0)) is not None:
+            found[v], bases[v] = (e0, p0, K), base
+    if not found:
         raise ValueError("the hop model has no gait that settles within its verified range")
-    learned_top = last[3]
+    for v in grid:
+        if v in found or not min(found) < v < max(found):
+            continue
+        for near in sorted(bases, key=lambda u: (abs(u - v), u)):
+            e, p, _ = found[near]
+            solved = finder.solve(bases[near], e, p, v)
+            if solved is not None and (K := _gain(finder, bases[near], *solved)) is not None:
+                found[v], bases[v] = (*solved, K), bases[near]
+                break
+    learned_top = max(bases)
+    last = (bases[learned_top], *found[learned_top][:2], learned_top)
     base, e, p, v = last
     previous: tuple[np.ndarray, float] | None = None  # the gait before (x, the step to here)
     step = GRID
@@ -330,12 +350,7 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
         got = finder.solve(base, guess[:6], guess[6:], target)
         if got is None and guess is not x:
             got = finder.solve(base, e, p, target)
-        K = None
-        if got is not None:
-            try:
-                *_, K = finder.linearise(base, *got)
-            except (ArithmeticError, ValueError, np.linalg.LinAlgError):
-                K = None
+        K = None if got is None else _gain(finder, base, *got)
         if K is None:
             # a step too far: a smaller one (C1, seed 2: 1.8 -> 1.9 m/s fails, 1.85 solves)
             step /= 2
@@ -355,3 +370,12 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
         [found[s][2].tolist() for s in speeds],
         learned_top,
     )
+
+
+def _gain(finder: GaitFinder, base: FigureState, e: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+    """The LQR gain of the gait (e, p) placed on ``base``; None where the one-hop map cannot
+    be linearised (a hop that falls) or no gain stabilises it."""
+    try:
+        return finder.linearise(base, e, p)[2]
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+        return None
