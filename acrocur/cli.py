@@ -19,6 +19,7 @@ from acrocur import learning
 from acrocur import model as model_mod
 from acrocur import morphology as morphology_mod
 from acrocur import report as report_mod
+from acrocur import robust as robust_mod
 from acrocur import terrain as terrain_mod
 from acrocur.action import ActionError
 from acrocur.atomic_file import WriteError
@@ -29,7 +30,7 @@ from acrocur.progress import Progress
 from acrocur.run_folder import RunError
 from acrocur.runner import RunnerError
 from acrocur.skill_model import ModelError
-from acrocur.skills import UnknownSkill
+from acrocur.skills import TRIAL_KINDS, UnknownSkill
 from acrocur.skills.base import describe
 from acrocur.stop_signals import Interrupted
 
@@ -152,7 +153,27 @@ def _skills_option(value: str | None) -> list[str] | None:
     type=click.Path(dir_okay=False, exists=True, path_type=Path),
     help="A curriculum TOML file (order, dependencies, budget shares).",
 )
-def learn(run, morphology, trials, skills, workers, seed, timestep, backend, address, curriculum):
+@click.option(
+    "--robust-requests",
+    type=click.IntRange(min=0),
+    default=robust_mod.REQUESTS,
+    show_default=True,
+    help="Random requests from real starts each learned skill's robust reliability is "
+    "measured over; 0: not measured.",
+)
+def learn(
+    run,
+    morphology,
+    trials,
+    skills,
+    workers,
+    seed,
+    timestep,
+    backend,
+    address,
+    curriculum,
+    robust_requests,
+):
     """Run the curriculum into RUN: start it, or resume it where it stopped.
 
     Ctrl-C (or SIGTERM) stops after the batch in flight; a killed run loses only that batch.
@@ -194,6 +215,7 @@ def learn(run, morphology, trials, skills, workers, seed, timestep, backend, add
             backend=backend,
             address=address,
             progress=Progress(config.trials),
+            robust_requests=robust_requests,
         )
     except Interrupted as e:
         _stopped(e, f"resume with: acrocur learn {run}")
@@ -348,6 +370,55 @@ def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_j
 
 @cli.command(context_settings=CONTEXT)
 @run_argument
+@click.argument("links", nargs=-1, required=True, metavar="LINK [LINK ...]")
+@_picture_options
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document.")
+def perform(run, links, strobe, video, as_json):
+    """Perform RUN's skills one after another in one simulation, from rest: each LINK is SKILL
+    or SKILL:key=value,... (hop: speed, hops; hop-flip and hop-roll: speed, length, height;
+    flip: length, first only; stand: time, first only). A parameter left out is the middle of
+    the skill's verified range. Between links the figure recovers and hops to the next one's
+    speed; each skill answers from its model. The perform is logged as a trial of skill
+    'perform'.
+
+    \b
+    Example:
+      acrocur perform runs/c1 hop:speed=0.8 hop-flip:speed=1.2,length=2.0 hop-roll:length=1.0
+      acrocur perform runs/c1 stand:time=0.5 flip:length=2.0 hop:speed=1.0,hops=8 --json
+      acrocur perform runs/c1 hop:speed=0.6 hop:speed=1.2 --strobe hops.png
+    """
+    from acrocur import perform as perform_mod
+
+    _check_picture_paths(strobe, video)
+    try:
+        answer, motion = perform_mod.perform(run, list(links), record=bool(strobe or video))
+    except perform_mod.LinkError as e:
+        raise click.UsageError(str(e)) from None
+    if as_json:
+        _emit_json(answer)
+    else:
+        for i, link in enumerate(answer["links"], start=1):
+            o = link["outcome"]
+            asked = describe(link["request"], link["request"])
+            got = describe(
+                {k: v for k, v in o.items() if v is not None}, ("speed", "length", "height")
+            )
+            verdict = link["failure"] or ("off target" if link.get("on_target") is False else "ok")
+            verdict = "on target" if link.get("on_target") else verdict
+            where = "" if link.get("in_range", True) else " (outside the verified range)"
+            click.echo(f"  {i}. {link['skill']:<8} {asked}{where}: {got or '-'}; {verdict}")
+        verdict = "success" if answer["success"] else f"FAILED: {answer['failure']}"
+        click.echo(f"  {verdict}; {answer['landings']} landings, trial {answer['trial_id']}")
+    if motion is not None:
+        _, morph = learning.open_run(run)
+        title = (
+            f"perform {' '.join(links)}: {'success' if answer['success'] else answer['failure']}"
+        )
+        _pictures(morph, motion, strobe, video, title, err=as_json)
+
+
+@cli.command(context_settings=CONTEXT)
+@run_argument
 @click.option(
     "--terrain",
     "terrain_file",
@@ -498,7 +569,7 @@ def replay(run, trial_id, body, stored_body, strobe, video, as_json):
     if r.difference is not None:
         raise click.ClickException(f"trial {trial_id} does not replay: {r.difference}")
     o = r.replayed
-    got = describe(o.achieved, learning.skill_class(r.spec.skill).task_params)
+    got = describe(o.achieved, TRIAL_KINDS[r.spec.skill].task_params)
     summary = "success" if o.success else f"failed: {o.failure}"
     if not as_json:
         click.echo(

@@ -17,16 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from acrocur import gaits, recovery, skill_model
+from acrocur import recovery, robust, skill_model
 from acrocur.action import Action
-from acrocur.atomic_file import write_text
 from acrocur.experience_log import (
     ExperienceLog,
     as_dicts,
     connect,
     fetch,
     landing_state,
-    model_text,
     read_batches,
 )
 from acrocur.morphology import Morphology
@@ -38,8 +36,8 @@ from acrocur.phases.generalize import Candidate, Generalize
 from acrocur.phases.generalize_nearest import Candidate as NearestCandidate
 from acrocur.phases.generalize_nearest import GeneralizeNearest
 from acrocur.physics import FigureState
+from acrocur.run_models import fitted_recovery_path, gait_library, recovery_path, trial_context
 from acrocur.runner import Runner
-from acrocur.simulator import Simulator
 from acrocur.skills import SKILLS, make_skill
 from acrocur.skills.base import Skill
 from acrocur.skills.from_hop import PRE_HOPS
@@ -48,8 +46,8 @@ from acrocur.stop_signals import StopOnSignals
 from acrocur.trial import TrialOutcome, TrialSpec
 
 DEFAULT_PLAN = Path(__file__).with_name("curriculum.toml")
-GAITS = "gaits"  # RUN/models/gaits.json: the hop model's gait library (gaits.py)
 RECOVERY_FIT_SEED = 9  # the seed's last part for a recovery fit (phases use 0, 1, 2)
+ROBUST_SEED = 8  # the seed's last part for the robust reliability's requests
 
 
 class CurriculumError(ValueError):
@@ -154,8 +152,12 @@ class Curriculum:
         progress: ProgressFn | None = None,
         replay: bool = True,
         stop: StopOnSignals | None = None,
+        robust_requests: int = robust.REQUESTS,
     ):
+        """``robust_requests``: the random requests each skill's robust reliability is measured
+        over once it is learned (``robust.py``); 0: none measured."""
         self.run_dir = Path(run_dir)
+        self.robust_requests = robust_requests
         self.morph = morph
         self.log = log
         self.runner = runner
@@ -212,7 +214,7 @@ class Curriculum:
             chains = Chains(skill, seed=seed(0), budget=budget)
             self.drive(skill, chains)
             if chains.model is not None:
-                skill_model.save(self.run_dir, chains.model)
+                self.conclude(skill, chains.model, seed(ROBUST_SEED))
             return chains.model
         generalize_budget = int(round(budget * skill.validation_share))
         search_budget = budget - generalize_budget
@@ -260,8 +262,29 @@ class Curriculum:
         self.drive(skill, generalize)
         if generalize.model is None:
             return None
-        skill_model.save(self.run_dir, generalize.model)
+        self.conclude(skill, generalize.model, seed(ROBUST_SEED))
         return generalize.model
+
+    def conclude(self, skill: Skill, model: skill_model.Model, seed: tuple[int, ...]) -> None:
+        """Save a skill's model, then measure its robust reliability (``robust.py``) where it
+        has a verified range and keep it in the model. A resume finds it kept with the same
+        model and measures nothing again."""
+        path = skill_model.model_path(self.run_dir, skill.name)
+        before = json.loads(path.read_text()) if path.is_file() else {}
+        fitted = json.loads(json.dumps({**model.to_dict(), "robust": {}}))  # as on disk
+        kept = before.get("robust") or {}
+        if kept.get("requests") == self.robust_requests and {**before, "robust": {}} == fitted:
+            model.robust = kept
+        skill_model.save(self.run_dir, model)
+        if model.robust or model.verified is None or not self.robust_requests:
+            return
+        self.progress(skill.name, "robust", self.next_trial, self.successes)
+        measured = robust.measure(
+            self.run_dir, skill.name, self.runner, seed=seed, n=self.robust_requests
+        )
+        if measured is not None:
+            model.robust = measured
+            skill_model.save(self.run_dir, model)
 
     def fit_recovery(
         self,
@@ -306,7 +329,7 @@ class Curriculum:
         lo, hi = hop.verified
         model = recovery.fit(
             self.runner,
-            self.gait_library(hop),
+            gait_library(self.run_dir, self.morph, self.log.timestep, hop),
             make_skill("hop", self.morph).space,
             (lo + hi) / 2,
             recovery_landings(self.run_dir) if landings is None else landings,
@@ -332,15 +355,6 @@ class Curriculum:
             return False
         self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)
         return True
-
-    def gait_library(self, hop: skill_model.ChainModel) -> gaits.GaitLibrary:
-        """The gaits of the run's ``hop`` model with their feedback gains, built on first use."""
-        path = skill_model.model_path(self.run_dir, GAITS)
-        if path.is_file():
-            return gaits.GaitLibrary.from_dict(json.loads(path.read_text()))
-        library = gaits.build(Simulator(self.morph, timestep=self.log.timestep), hop)
-        write_text(path, json.dumps(library.to_dict(), indent=1) + "\n")
-        return library
 
     def drive(
         self, skill: Skill, phase: Phase, until: int | None = None, own_recovery: bool = True
@@ -397,55 +411,6 @@ class Curriculum:
         outcomes = self.runner.run(specs)
         self.log.append(self.next_batch, skill, specs, outcomes)
         return outcomes
-
-
-def trial_context(
-    run_dir: Path, skill: Skill, names: Sequence[str] | None = None, *, own_recovery: bool = True
-) -> tuple[tuple[str, str], ...]:
-    """The frozen models of the skills ``skill`` needs (or of ``names`` among them), read from
-    the run's models, and the R fitted for each of its ``recovery_skills``: the latest, but for
-    ``skill``'s own where not ``own_recovery`` (the one it had before its own, if any)."""
-    context = []
-    for name in skill.needs if names is None else names:
-        try:
-            model = skill_model.load(run_dir, name)
-        except skill_model.ModelError:
-            if name in skill.needs_any or name in skill.optional:
-                continue
-            raise CurriculumError(
-                f"{skill.name} needs a learned {name} model in {run_dir}: learn {name} first "
-                f"(acrocur learn {run_dir} --skills {name},{skill.name})"
-            ) from None
-        if model.verified is None:
-            if name in skill.needs_any or name in skill.optional:
-                continue  # one of them is enough (or none: optional); a chain draw
-                # refuses where no hop-flip or hop-roll has one
-            raise CurriculumError(f"{skill.name} needs {name}, whose model has no verified range")
-        context.append((name, model_text(model.to_dict())))
-    for name in skill.recovery_skills:
-        if name == skill.name and not own_recovery:
-            path = recovery_path(run_dir, name)
-            path = path if path.is_file() else None
-        else:
-            path = fitted_recovery_path(run_dir, name)
-        if path is not None:
-            context.append((f"recovery-{name}", model_text(json.loads(path.read_text()))))
-    return tuple(context)
-
-
-def recovery_path(run_dir: Path, skill: str, *, own: bool = False) -> Path:
-    """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials before it was learned;
-    with ``own``, RUN/models/recovery-SKILL-own.json: the one fitted from its own landings, part
-    way into its explore (flip, hop-roll), for the rest of its trials."""
-    return skill_model.model_path(run_dir, f"recovery-{skill}" + ("-own" if own else ""))
-
-
-def fitted_recovery_path(run_dir: Path, skill: str) -> Path | None:
-    """The latest R fitted for a skill's trials: its own where it has one; None if none is."""
-    for path in (recovery_path(run_dir, skill, own=True), recovery_path(run_dir, skill)):
-        if path.is_file():
-            return path
-    return None
 
 
 # The landing that ends a skill's own stage, per skill whose trials recover after it.

@@ -29,17 +29,20 @@ import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from acrocur import log_files
+from acrocur import log_files, run_folder
 from acrocur.action import Action
 from acrocur.atomic_file import write_atomic, write_text
 from acrocur.physics import FigureState
 from acrocur.run_folder import RUN_TOML
+from acrocur.run_lock import RunLock
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
 EXPERIENCES, LANDINGS = "experiences", "landings"
-# The skill name of trials the curriculum does not make, which a resume does not replay:
-# traversals (traverse.py).
-UNLEARNED = "traverse"
+# The skill names of trials the curriculum does not make, which a resume does not replay and a
+# report counts apart: traversals (traverse.py) and performs (perform.py).
+TRAVERSE, PERFORM = "traverse", "perform"
+UNLEARNED = (TRAVERSE, PERFORM)
+LEARNED_SQL = "skill NOT IN (" + ", ".join(f"'{s}'" for s in UNLEARNED) + ")"  # SQL: their rows
 CONTEXTS = "contexts"  # RUN/contexts/DIGEST.json: the frozen models trials called on
 TASK_COLUMNS = ("speed", "length", "height")  # flat columns for the task parameters
 
@@ -156,6 +159,40 @@ class ExperienceLog:
                 }
             )
         return pa.Table.from_pylist(rows, schema=EXPERIENCE_SCHEMA)
+
+
+def append_apart(
+    run_dir: Path,
+    skill: str,
+    spec: TrialSpec,
+    outcome: TrialOutcome,
+    *,
+    first_id: int,
+    first_batch: int,
+    seed: int,
+) -> int:
+    """Append one trial the curriculum did not make (of a skill of ``UNLEARNED``) in a batch of
+    its own, while no one else writes the run; returns its trial id. The n-th such trial of
+    ``skill`` (from 0) is trial ``first_id + n`` in batch ``first_batch + n``: numbers above any
+    curriculum's, so a run learned further never meets them."""
+    doc = run_folder.read(run_dir)
+    morph = run_folder.stored_morphology(doc)
+    log = ExperienceLog(
+        run_dir,
+        run_id=doc["run_id"],
+        morphology=morph.name,
+        digest=morph.digest,
+        seed=seed,
+        timestep=doc["timestep"],
+    )
+    with RunLock(run_dir):
+        folder = Path(run_dir) / EXPERIENCES / f"skill={skill}"
+        n = len(list(folder.glob("batch-*.parquet"))) if folder.is_dir() else 0
+        trial_id = first_id + n
+        spec = dataclasses.replace(spec, trial_id=trial_id, batch=first_batch + n)
+        outcome = dataclasses.replace(outcome, trial_id=trial_id)
+        log.append(first_batch + n, skill, [spec], [outcome])
+    return trial_id
 
 
 def landing_table(outcomes: Sequence[TrialOutcome]) -> pa.Table:
@@ -396,8 +433,8 @@ def read_batches(
     contexts: dict[str | None, tuple[tuple[str, str], ...]] = {None: ()}
     for path in batch_files(run_dir, EXPERIENCES):
         skill = path.parent.name.split("=", 1)[1]
-        if skill == UNLEARNED:
-            continue  # traversals: no phase of the curriculum made them
+        if skill in UNLEARNED:
+            continue  # traversals and performs: no phase of the curriculum made them
         for r in _read_rows(path, EXPERIENCE_SCHEMA):
             digest = r["context"]
             if digest not in contexts:

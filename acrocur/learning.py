@@ -18,7 +18,7 @@ import numpy as np
 
 from acrocur import morphology as morphology_mod
 from acrocur import replay as replay_mod
-from acrocur import run_folder, skill_model
+from acrocur import robust, run_folder, skill_model
 from acrocur.action import Action
 from acrocur.curriculum import (
     DEFAULT_PLAN,
@@ -28,7 +28,6 @@ from acrocur.curriculum import (
     parse_plan,
     plan_as_dicts,
     select,
-    trial_context,
 )
 from acrocur.experience_log import (
     ExperienceLog,
@@ -43,6 +42,7 @@ from acrocur.phases.explore import Explore
 from acrocur.progress import Progress
 from acrocur.run_folder import RunConfig, RunError
 from acrocur.run_lock import LOCK_FILE, RunLock
+from acrocur.run_models import trial_context
 from acrocur.runner import Runner, make_runner
 from acrocur.skills import make_skill, skill_class
 from acrocur.stop_signals import StopOnSignals
@@ -184,6 +184,7 @@ def learn(
     progress: Progress | None = None,
     backend: str = "local",
     address: str | None = None,
+    robust_requests: int = robust.REQUESTS,
 ) -> LearnResult:
     """Start or resume the curriculum in ``run_dir`` (already checked by :func:`plan_run`).
 
@@ -191,7 +192,9 @@ def learn(
     not one of the run's batches stops it before anything is written; what a killed run left
     half-done is removed; Ctrl-C or SIGTERM ends it after the batch in flight
     (:class:`~acrocur.stop_signals.Interrupted`); a write that fails raises
-    :class:`~acrocur.atomic_file.WriteError` with the trials before it whole."""
+    :class:`~acrocur.atomic_file.WriteError` with the trials before it whole.
+    ``robust_requests``: what each learned skill's robust reliability is measured over (0:
+    not measured)."""
     run_dir = Path(run_dir)
     check_files(run_dir)  # before the lock: a refused run is left exactly as it was
     with RunLock(run_dir), StopOnSignals() as stop:
@@ -222,6 +225,7 @@ def learn(
                 seed=config.seed,
                 progress=progress,
                 stop=stop,
+                robust_requests=robust_requests,
             )
             models = curriculum.learn(entries, config.budget_rounds)
     return LearnResult(run_dir, curriculum.next_trial, progress.elapsed, progress.rate, models)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from acrocur import report as report_mod
-from acrocur.experience_log import connect
+from acrocur.experience_log import LEARNED_SQL, connect
 from acrocur.skills.base import SYMBOLS, UNITS
 
 SUCCESS_WINDOW = 100  # trials in the success rate's moving window
@@ -135,7 +135,7 @@ def _throughput(con, out_dir: Path, doc: dict) -> Path:
     plt = _pyplot()
     rows = con.execute(
         "SELECT batch, count(*), max(trial_id), epoch(min(created_at)) FROM experiences "
-        "GROUP BY batch ORDER BY batch"
+        f"WHERE {LEARNED_SQL} GROUP BY batch ORDER BY batch"
     ).fetchall()
     fig, ax = plt.subplots(figsize=(7.5, 3.0), dpi=DPI)
     # A batch's rows share the time it was written: its rate is its trials over the time

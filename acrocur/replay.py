@@ -83,7 +83,7 @@ def replay(
         spec, stored, row = experience_log.read_trial(run_dir, trial_id)
     except KeyError:
         raise RunError(f"{run_dir} has no trial {trial_id}") from None
-    if spec.skill == experience_log.UNLEARNED:
+    if spec.skill == experience_log.TRAVERSE:
         raise RunError(
             f"trial {trial_id} is a traversal, which replay does not re-run: cross its terrain "
             f"again (acrocur traverse {run_dir} --terrain FILE, the terrain in its chain column) "

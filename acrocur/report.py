@@ -7,8 +7,8 @@ import datetime as dt
 from pathlib import Path
 from typing import Any
 
-from acrocur import run_folder, skill_model
-from acrocur.experience_log import UNLEARNED, connect
+from acrocur import robust, run_folder, skill_model
+from acrocur.experience_log import LEARNED_SQL, PERFORM, TRAVERSE, UNLEARNED, connect
 from acrocur.skills import SKILLS
 
 
@@ -16,21 +16,22 @@ def build(run_dir: Path) -> dict[str, Any]:
     doc = run_folder.read(run_dir)
     con = connect(run_dir)
     try:
-        # the curriculum's trials; traversals are the planner's, counted apart
+        # the curriculum's trials; traversals and performs are asked for after, counted apart
         total, sim_time, first, last = con.execute(
             "SELECT count(*), coalesce(sum(sim_time), 0), min(created_at), max(created_at) "
-            "FROM experiences WHERE skill != ?",
-            [UNLEARNED],
+            f"FROM experiences WHERE {LEARNED_SQL}"
         ).fetchone()
         rows = con.execute(
-            "SELECT skill, phase, count(*), sum(success::int) FROM experiences WHERE skill != ? "
-            "GROUP BY ALL ORDER BY min(trial_id)",
-            [UNLEARNED],
+            "SELECT skill, phase, count(*), sum(success::int) FROM experiences "
+            f"WHERE {LEARNED_SQL} GROUP BY ALL ORDER BY min(trial_id)"
         ).fetchall()
-        traversals = con.execute(
-            "SELECT count(*), coalesce(sum(success::int), 0) FROM experiences WHERE skill = ?",
-            [UNLEARNED],
-        ).fetchone()
+        apart = {
+            skill: con.execute(
+                "SELECT count(*), coalesce(sum(success::int), 0) FROM experiences WHERE skill = ?",
+                [skill],
+            ).fetchone()
+            for skill in UNLEARNED
+        }
         wall = _session_wall(con, doc.get("sessions", []))
         in_grid = {name: _successes_in_grid(con, name) for name in {r[0] for r in rows}}
     finally:
@@ -51,6 +52,7 @@ def build(run_dir: Path) -> dict[str, Any]:
                 "successes": 0,
                 "range": {},  # no verified range: an empty one, the same type as any other
                 "reliability": None,
+                "robust_reliability": None,
                 "status": "not attempted" + (f": needs {', '.join(needs)}" if needs else ""),
             }
     # in the curriculum's order, a skill not attempted among the rest (then any other rows)
@@ -76,10 +78,13 @@ def build(run_dir: Path) -> dict[str, Any]:
                 status = f"no model from its {entry['successes']} successes"
             else:
                 status = "no model yet"
-            entry.update(range={}, reliability=None, status=status)
+            entry.update(range={}, reliability=None, robust_reliability=None, status=status)
             continue
         entry["range"] = model.range or {}
         entry["reliability"] = model.reliability
+        entry["robust_reliability"] = model.robust.get("reliability")
+        if model.robust:
+            entry["robust"] = {k: v for k, v in model.robust.items() if k != "trials"}
         entry["validation_trials"] = model.validation.get("trials", 0)
         entry["anchors"] = len(getattr(model, "anchors", None) or getattr(model, "points", []))
         entry["status"] = status_of(model)
@@ -99,7 +104,8 @@ def build(run_dir: Path) -> dict[str, Any]:
         "trials": int(total),
         "sim_time": float(sim_time),
         "skills": skills,
-        "traversals": {"total": int(traversals[0]), "crossed": int(traversals[1])},
+        "traversals": {"total": int(apart[TRAVERSE][0]), "crossed": int(apart[TRAVERSE][1])},
+        "performs": {"total": int(apart[PERFORM][0]), "succeeded": int(apart[PERFORM][1])},
         # what produced the rows: the versions the run started with, and every later session
         # that ran with others of those that shape trials (run_folder.SHAPING)
         "versions": doc.get("versions", {}),
@@ -124,7 +130,7 @@ def _session_wall(con, sessions: list[dict[str, Any]]) -> float | None:
     wall = 0.0
     for start, end in zip(starts, [*starts[1:], None], strict=True):
         (last,) = con.execute(
-            "SELECT max(created_at) FROM experiences WHERE created_at >= ? "
+            f"SELECT max(created_at) FROM experiences WHERE {LEARNED_SQL} AND created_at >= ? "
             "AND (? IS NULL OR created_at < ?)",
             [start, end, end],
         ).fetchone()
@@ -199,7 +205,7 @@ def format_table(doc: dict[str, Any]) -> str:
             else ""
         )
     )
-    rows = [("skill", "trials", "ok", "phases", "verified range", "paper", "reliability")]
+    rows = [("skill", "trials", "ok", "phases", "verified range", "paper", "reliability", "robust")]
     for name, s in doc["skills"].items():
         phases = " ".join(f"{k} {v}" for k, v in s["trials"].items()) or s.get("status", "")
         rows.append(
@@ -211,13 +217,22 @@ def format_table(doc: dict[str, Any]) -> str:
                 range_text(s.get("range")) + follows_text(s.get("follows")) + _why_none(s),
                 range_text(s.get("paper")),
                 reliability_text(s),
+                share_text(s.get("robust_reliability")),
             )
         )
-    lines = [head, *aligned(rows, right={1, 2, 6})]  # numbers align right
+    lines = [head, *aligned(rows, right={1, 2, 6, 7})]  # numbers align right
+    lines.append(
+        "reliability: requests in range from the start each skill was learned in; robust: "
+        f"{robust.REQUESTS} random requests in range from real starts (hops from rest at "
+        "another speed, or a stand before a flip)"
+    )
     trav = doc.get("traversals") or {}
     if trav.get("total"):
+        lines.append(f"traversals: {trav['total']}, {trav['crossed']} crossed (skill '{TRAVERSE}')")
+    performs = doc.get("performs") or {}
+    if performs.get("total"):
         lines.append(
-            f"traversals: {trav['total']}, {trav['crossed']} crossed (skill '{UNLEARNED}')"
+            f"performs: {performs['total']}, {performs['succeeded']} succeeded (skill '{PERFORM}')"
         )
     v = doc.get("versions") or {}
     if v:
@@ -228,7 +243,12 @@ def format_table(doc: dict[str, Any]) -> str:
 
 def reliability_text(s: dict[str, Any]) -> str:
     """A skill entry's reliability as a percentage ("98 %"), "-" where it has none."""
-    return "-" if s.get("reliability") is None else f"{100 * s['reliability']:.0f} %"
+    return share_text(s.get("reliability"))
+
+
+def share_text(share: float | None) -> str:
+    """A share as a percentage ("98 %"), "-" for None."""
+    return "-" if share is None else f"{100 * share:.0f} %"
 
 
 def aligned(rows: list[tuple[str, ...]], right: set[int]) -> list[str]:

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 from acrocur import cpu_kernels
 from acrocur.morphology import Morphology
 from acrocur.simulator import Simulator
-from acrocur.skills import Skill, make_skill
+from acrocur.skills import Skill, make_trial_kind
 from acrocur.trial import TrialOutcome, TrialSpec
 
 
@@ -47,7 +47,7 @@ class TrialEvaluator:
 
     def skill(self, name: str) -> Skill:
         if name not in self._skills:
-            self._skills[name] = make_skill(name, self.morph)
+            self._skills[name] = make_trial_kind(name, self.morph)
         return self._skills[name]
 
     def evaluate(self, spec: TrialSpec) -> TrialOutcome:

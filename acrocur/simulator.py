@@ -146,6 +146,14 @@ class Simulator:
             self._rest = (d.qpos.copy(), qvel)
         return self._rest
 
+    def stand(self, seconds: float) -> None:
+        """Stand ``seconds`` (whole steps) from the current state, the hip held upright as at
+        rest: a perform's wait before a flip."""
+        self.physics.set_pd(REST_KP, 0.0, self.kd(REST_KP))
+        steps = self.steps_of(seconds)
+        if steps:
+            mujoco.mj_step(self.model, self.physics.data, nstep=steps)
+
     def reset(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
         d = self.physics.data
         mujoco.mj_resetData(self.model, d)

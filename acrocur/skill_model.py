@@ -57,6 +57,7 @@ class ChainModel:
     validation: dict[str, Any] = field(default_factory=dict)
     query: str = ""  # the SQL that selected the candidate experiences
     tolerance: float = 0.0  # how close an achieved parameter had to come to count as success
+    robust: dict[str, Any] = field(default_factory=dict)  # robust.measure's, once measured
 
     def __post_init__(self) -> None:
         self.anchors = sorted(self.anchors, key=lambda a: a.s)
@@ -143,6 +144,7 @@ class ChainModel:
             "query": self.query,
             "trial_ids": [a.trial_id for a in self.anchors],
             "blend_share": self.blend_share,
+            "robust": self.robust,
             "anchors": [
                 {"s": a.s, "trial_id": a.trial_id, "blend": a.blend, "action": a.action.to_list()}
                 for a in self.anchors
@@ -164,6 +166,7 @@ class ChainModel:
             validation=d.get("validation", {}),
             query=d.get("query", ""),
             tolerance=d.get("tolerance", 0.0),
+            robust=d.get("robust", {}),
         )
 
 
@@ -202,6 +205,7 @@ class NearestModel:
     # task parameters the model does not answer for: they follow from the others (a C1
     # hop-flip's or hop-roll's height from its length), so its verified box leaves them out
     free: tuple[str, ...] = ()
+    robust: dict[str, Any] = field(default_factory=dict)  # robust.measure's, once measured
 
     def __post_init__(self) -> None:
         self.params = tuple(self.params)
@@ -276,6 +280,7 @@ class NearestModel:
             "reliability": self.reliability,
             "tolerance": self.tolerance,
             "validation": self.validation,
+            "robust": self.robust,
             "query": self.query,
             "trial_ids": [p.trial_id for p in self.points],
             "points": [
@@ -302,6 +307,7 @@ class NearestModel:
             tolerance=d.get("tolerance", {}),
             init_params=tuple(d.get("init_params", ())),
             free=tuple(d.get("free", ())),
+            robust=d.get("robust", {}),
         )
 
 
@@ -325,6 +331,7 @@ class ChainReliability:
     avoid: list[tuple[int, int]] = field(default_factory=list)
     params: tuple[str, ...] = ()
     range: dict[str, list[float]] = field(default_factory=dict)
+    robust: dict[str, Any] = field(default_factory=dict)  # robust.measure's, once measured
 
     @property
     def verified(self) -> dict | None:
@@ -341,6 +348,7 @@ class ChainReliability:
             "trial_ids": self.trial_ids,
             "qualified": self.qualified,
             "avoid": [list(pair) for pair in self.avoid],
+            "robust": self.robust,
         }
 
     @classmethod
@@ -353,6 +361,7 @@ class ChainReliability:
             d["trial_ids"],
             d.get("qualified"),
             [tuple(pair) for pair in d.get("avoid", [])],
+            robust=d.get("robust", {}),
         )
 
 
@@ -360,13 +369,16 @@ Model = ChainModel | NearestModel | ChainReliability
 
 
 def model_from_dict(d: dict[str, Any]) -> Model:
-    from acrocur.recovery import RecoveryModel  # it builds on ChainModel: imported here
+    # they build on ChainModel (the recovery) or on the simulator (the gaits): imported here
+    from acrocur.gaits import GaitLibrary
+    from acrocur.recovery import RecoveryModel
 
     kinds = {
         "chain": ChainModel,
         "nearest": NearestModel,
         "acrobatics": ChainReliability,
         "recovery": RecoveryModel,
+        "gaits": GaitLibrary,
     }
     kind = d.get("kind", "chain")
     if kind not in kinds:

@@ -48,15 +48,15 @@ import numpy as np
 from acrocur import model as names
 from acrocur.action import Action
 from acrocur.atomic_file import write_text
-from acrocur.curriculum import CurriculumError, trial_context
-from acrocur.experience_log import EXPERIENCES, UNLEARNED, ExperienceLog
+from acrocur.experience_log import TRAVERSE, append_apart
 from acrocur.gaits import STATE_SCALE, GaitLibrary, landing_vector
 from acrocur.morphology import Morphology
 from acrocur.recovery import RECOVERY_HOPS, RecoveryModel
 from acrocur.replay import Motion
 from acrocur.run_folder import RunError
-from acrocur.run_lock import RunLock
+from acrocur.run_models import trial_context
 from acrocur.simulator import Episode, Landing, Simulator
+from acrocur.skill_model import ModelError
 from acrocur.skills import make_skill
 from acrocur.skills.acrobatics import HOLD_HOPS, ROLLS
 from acrocur.skills.from_hop import PRE_HOPS
@@ -64,7 +64,7 @@ from acrocur.skills.sequence import FULL_TURN_SLACK
 from acrocur.terrain import Gap, Obstacle, Reach, Terrain
 from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
-SKILL = UNLEARNED  # the skill name its trials are logged under
+SKILL = TRAVERSE  # the skill name its trials are logged under
 JUMPING = ("hop-flip", "hop-roll")
 HOLD = PRE_HOPS + HOLD_HOPS  # hops on the cruise gait before a jump, as a chain's later links
 SPEED_BAND = 0.08  # m/s: points learned this near the cruise speed are rehearsed from it
@@ -223,7 +223,7 @@ def runway(run_dir: Path, *, progress=None) -> Runway:
     acro = make_skill("acrobatics", morph)
     try:
         context = trial_context(run_dir, acro)
-    except CurriculumError as e:  # a run without the hop its jumps need
+    except ModelError as e:  # a run without the hop its jumps need
         raise RunError(f"{run_dir}: a traversal needs the run's skills: {e}") from None
     acro.bind(context)
     chainable = [n for n in JUMPING if n in acro.chainable()]
@@ -958,24 +958,15 @@ def _where(control: _Controller) -> str:
 # --- the log ---------------------------------------------------------------------------------
 def log(run_dir: Path, traversal: Traversal) -> int:
     """Append the traversal to the run's experiences as a trial of skill ``traverse``, in a
-    batch of its own; returns its trial id. The n-th traversal (from 0) is trial
-    ``FIRST_ID + n`` in batch ``FIRST_BATCH + n``."""
-    from acrocur.learning import open_run
-
-    doc, morph = open_run(run_dir)
-    folder = run_dir / EXPERIENCES / f"skill={SKILL}"
-    n = len(list(folder.glob("batch-*.parquet"))) if folder.is_dir() else 0
-    trial_id = FIRST_ID + n
-    spec = dataclasses.replace(traversal.spec, trial_id=trial_id, batch=FIRST_BATCH + n)
-    outcome = dataclasses.replace(traversal.outcome, trial_id=trial_id)
-    experience_log = ExperienceLog(
+    batch of its own; returns its trial id (the n-th traversal, from 0, is trial
+    ``FIRST_ID + n`` in batch ``FIRST_BATCH + n``)."""
+    seed = traversal.terrain.seed
+    return append_apart(
         run_dir,
-        run_id=doc["run_id"],
-        morphology=morph.name,
-        digest=morph.digest,
-        seed=traversal.terrain.seed if traversal.terrain.seed is not None else -1,
-        timestep=doc["timestep"],
+        SKILL,
+        traversal.spec,
+        traversal.outcome,
+        first_id=FIRST_ID,
+        first_batch=FIRST_BATCH,
+        seed=seed if seed is not None else -1,
     )
-    with RunLock(run_dir):  # one writer at a time: not while the run is being learned
-        experience_log.append(FIRST_BATCH + n, SKILL, [spec], [outcome])
-    return trial_id

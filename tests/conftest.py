@@ -41,9 +41,25 @@ def c1() -> morphology.Morphology:
     return morphology.resolve("C1")
 
 
-def learn_small(run_dir: Path, *, workers: int = 2, backend: str = "local", **overrides) -> Path:
+def learn_small(
+    run_dir: Path,
+    *,
+    workers: int = 2,
+    backend: str = "local",
+    robust_requests: int = 0,
+    **overrides,
+) -> Path:
+    """A small run; its skills' robust reliability is measured over ``robust_requests``
+    requests (none by default: tests/test_perform.py measures it)."""
     config, entries = learning.plan_run(run_dir, **{**SMALL_RUN, **overrides})
-    learning.learn(run_dir, config, entries, workers=workers, backend=backend)
+    learning.learn(
+        run_dir,
+        config,
+        entries,
+        workers=workers,
+        backend=backend,
+        robust_requests=robust_requests,
+    )
     return run_dir
 
 

@@ -9,7 +9,7 @@ import math
 import pytest
 from conftest import full_turns_before, learn_small
 
-from acrocur import curriculum, replay, skill_model
+from acrocur import curriculum, replay, run_models, skill_model
 from acrocur.experience_log import CONTEXTS, connect, model_text, read_batches
 from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.physics import folded
@@ -50,7 +50,7 @@ def test_a_flip_trial_without_a_hop_model_is_refused(c1):
 
 
 def test_flip_trials_carry_the_runs_hop_model_and_the_log_keeps_it_by_digest(hop_flip_run):
-    hop_text = model_text(skill_model.load(hop_flip_run, "hop").to_dict())
+    hop_text = run_models.context_text(skill_model.load(hop_flip_run, "hop"))
     con = connect(hop_flip_run)
     try:
         digests = con.execute(
@@ -80,7 +80,7 @@ def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_land
     (an anchor that hopped on after the rule may fall after the R)."""
     from acrocur import recovery
 
-    path = curriculum.recovery_path(hop_flip_run, "flip", own=True)
+    path = run_models.recovery_path(hop_flip_run, "flip", own=True)
     r = recovery.RecoveryModel.from_dict(json.loads(path.read_text()))
     batches = read_batches(hop_flip_run)
     flips = [

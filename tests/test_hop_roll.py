@@ -11,7 +11,7 @@ import json
 import pytest
 from conftest import full_turns_before, learn_small, load_script
 
-from acrocur import curriculum, learning, recovery, skill_model
+from acrocur import learning, recovery, run_models, skill_model
 from acrocur.experience_log import connect, model_text, read_batches
 from acrocur.skills import make_skill, skill_class
 
@@ -34,7 +34,7 @@ def _rolls(run):
 
 
 def _recovery(run, **kw) -> tuple[str, recovery.RecoveryModel]:
-    text = curriculum.recovery_path(run, "hop-roll", **kw).read_text()
+    text = run_models.recovery_path(run, "hop-roll", **kw).read_text()
     return model_text(json.loads(text)), recovery.RecoveryModel.from_dict(json.loads(text))
 
 
@@ -54,7 +54,7 @@ def test_a_quarter_into_its_explore_the_hop_roll_fits_its_own_recovery(hop_roll_
     assert len(own.trial_ids) >= recovery.MIN_FIT_LANDINGS and set(own.trial_ids) <= turned
     assert own.hops == recovery.RECOVERY_HOPS
     # the R before is the flip's own, taken as it is, not fitted again on the flips' landings
-    flip_own = curriculum.recovery_path(hop_roll_run, "flip", own=True)
+    flip_own = run_models.recovery_path(hop_roll_run, "flip", own=True)
     flip = recovery.RecoveryModel.from_dict(json.loads(flip_own.read_text()))
     assert before.trial_ids == flip.trial_ids and before.held_out == flip.held_out
     assert [a.to_list() for a in before.transitions] == [a.to_list() for a in flip.transitions]
@@ -66,9 +66,9 @@ def test_a_quarter_into_its_explore_the_hop_roll_fits_its_own_recovery(hop_roll_
 
 
 def test_later_skills_recover_from_a_roll_with_its_own_recovery(c1, hop_roll_run):
-    own = curriculum.recovery_path(hop_roll_run, "hop-roll", own=True)
-    assert curriculum.fitted_recovery_path(hop_roll_run, "hop-roll") == own
-    context = dict(curriculum.trial_context(hop_roll_run, make_skill("acrobatics", c1), ()))
+    own = run_models.recovery_path(hop_roll_run, "hop-roll", own=True)
+    assert run_models.fitted_recovery_path(hop_roll_run, "hop-roll") == own
+    context = dict(run_models.trial_context(hop_roll_run, make_skill("acrobatics", c1), ()))
     assert context["recovery-hop-roll"] == model_text(json.loads(own.read_text()))
 
 

@@ -20,6 +20,7 @@ from acrocur import learning
 KILLS = 20
 RUN = dict(morphology="C1", trials=900, skills=["hop"], seed=7, timestep=None)
 ARGS = ["--skills", "hop", "--trials", "900", "--seed", "7", "--workers", "2"]
+ARGS += ["--robust-requests", "0"]  # the rows are what is checked
 
 
 def start(run: Path) -> subprocess.Popen:
@@ -58,7 +59,7 @@ def group_gone(pgid: int, within: float = 10.0) -> bool:
 def test_twenty_sigkills_then_resume_give_the_uninterrupted_rows(tmp_path):
     reference = tmp_path / "reference"
     config, entries = learning.plan_run(reference, **RUN)
-    learning.learn(reference, config, entries, workers=2)
+    learning.learn(reference, config, entries, workers=2, robust_requests=0)
 
     run = tmp_path / "killed"
     rng = random.Random(2026)

@@ -29,7 +29,9 @@ from acrocur.runner import SerialRunner
 from acrocur.simulator import Simulator
 from acrocur.trial import TrialSpec
 
+# as conftest.learn_small learns the reference run: robust reliability not measured
 LEARN = ["--skills", "hop", "--trials", str(SMALL_RUN["trials"]), "--seed", str(SMALL_RUN["seed"])]
+LEARN += ["--robust-requests", "0"]
 
 
 @pytest.fixture

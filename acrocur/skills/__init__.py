@@ -1,4 +1,4 @@
-"""The skills acrocur can learn, by name."""
+"""The skills acrocur can learn, by name, and the trials it can run (those and performs)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,13 @@ from acrocur.skills.flip import Flip
 from acrocur.skills.hop import Hop
 from acrocur.skills.hop_flip import HopFlip
 from acrocur.skills.hop_roll import HopRoll
+from acrocur.skills.perform import Perform
 
 SKILLS: dict[str, type[Skill]] = {
     cls.name: cls for cls in (Hop, Flip, HopFlip, HopRoll, Acrobatics)
 }
+# What a trial row's skill may name: a learned skill's trial, or a perform (not learned).
+TRIAL_KINDS: dict[str, type[Skill]] = {**SKILLS, Perform.name: Perform}
 
 
 class UnknownSkill(ValueError):
@@ -28,3 +31,10 @@ def skill_class(name: str) -> type[Skill]:
 
 def make_skill(name: str, morph: Morphology) -> Skill:
     return skill_class(name)(morph)
+
+
+def make_trial_kind(name: str, morph: Morphology) -> Skill:
+    """What runs a trial of skill ``name``: the skill, or a perform."""
+    if name not in TRIAL_KINDS:
+        raise UnknownSkill(f"unknown trial kind {name!r}; known: {', '.join(TRIAL_KINDS)}")
+    return TRIAL_KINDS[name](morph)

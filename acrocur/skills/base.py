@@ -25,7 +25,7 @@ from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 GRAVITY = 9.81  # m/s²
 
 # The task parameters' units and the paper's symbols for them.
-UNITS = {"speed": "m/s", "length": "m", "height": "m"}
+UNITS = {"speed": "m/s", "length": "m", "height": "m", "time": "s"}
 SYMBOLS = {"speed": "αv", "length": "αl", "height": "αh"}
 
 

@@ -24,7 +24,13 @@ import numpy as np
 
 from acrocur.action import Action
 from acrocur.gaits import GaitLibrary
-from acrocur.recovery import RECOVERY_HOPS, Recovering, RecoveryModel, recovery_speed
+from acrocur.recovery import (
+    RECOVERY_HOPS,
+    Recovering,
+    RecoveryModel,
+    SettlingRecovery,
+    recovery_speed,
+)
 from acrocur.simulator import Episode, Simulator
 from acrocur.skill_model import ChainModel
 from acrocur.trial import TrialOutcome
@@ -188,6 +194,11 @@ class Sequence:
             self._recovery = recovery_speed(self.hop, state)
             r = skill.recovery
             self._recovering = r.start(state, self.settling) if r is not None else None
+        if stage.kind == "ramp" and self.gaits is not None and self._hopped_on_gait(i):
+            # a ramp from hops at a speed (a perform's hop link): the gait held ramps on from
+            # the one nearest this landing, waiting for each, as a chain's recovery ramps
+            moving = RecoveryModel([], self.gaits, stage.speed)
+            self._recovering = SettlingRecovery(moving, [], stage.speed)
         self._emitted.append(i)
         self.held.append(math.nan)
         if stage.kind == "skill":
@@ -211,20 +222,48 @@ class Sequence:
             )
         return self.hop.action_for(self._recovery)
 
+    def _hopped_on_gait(self, i: int) -> bool:
+        """Whether stage ``i`` follows hops at a speed (gait or hop stages), not a recovery."""
+        return i > 0 and self._emitted[-1] == i - 1 and self.stages[i - 1].kind in ("gait", "hop")
+
     # --- reading the episode -----------------------------------------------------------------
     def failure(self, ep: Episode) -> str | None:
         """None for a whole sequence; else why and where: "fall:leg in recovery hop 1", or
         "fall:lean in recovery hop 5" where the recovery hops all land but the last leaves the
         figure leaning over (``UPRIGHT``)."""
+        stage = self.failed_stage(ep)
+        if stage is None:
+            return None
         if self.turn_failed_at is not None:
-            return f"{NO_FULL_TURN} in {self.stages[self.turn_failed_at].label}"
+            return f"{NO_FULL_TURN} in {self.stages[stage].label}"
         if not ep.completed:
-            k = min(len(ep.landings), len(self._emitted) - 1)
-            return f"{ep.reason} in {self.stages[self._emitted[k]].label}"
+            return f"{ep.reason} in {self.stages[stage].label}"
+        return f"{LEANING} in {self.stages[stage].label}"
+
+    def failed_stage(self, ep: Episode) -> int | None:
+        """The index of the stage the sequence failed in (:meth:`failure`); None for a whole
+        one."""
+        if self.turn_failed_at is not None:
+            return self.turn_failed_at
+        if not ep.completed:
+            return self._emitted[min(len(ep.landings), len(self._emitted) - 1)]
         lean = self.final_lean(ep)
         if lean is not None and lean > UPRIGHT:
-            return f"{LEANING} in {self.stages[-1].label}"
+            return len(self.stages) - 1
         return None
+
+    def mean_speed(self, ep: Episode, first: int, last: int) -> float | None:
+        """m/s: the mean COM speed over the hops of stages ``first`` … ``last`` (one action
+        each), from the state the first took off from to the landing of the last; None where
+        the last did not land."""
+        if first not in self._emitted or last not in self._emitted:
+            return None
+        a, b = self._emitted.index(first), self._emitted.index(last) + 1  # actions, landings
+        if b > len(ep.landings):
+            return None
+        s0 = ep.start if a == 0 else ep.landings[a - 1].state
+        s1 = ep.landings[b - 1].state
+        return (s1.com_x - s0.com_x) / (s1.time - s0.time)
 
     def final_lean(self, ep: Episode) -> float | None:
         """rad: how far the leg leans from vertical at the last landing, where the sequence
