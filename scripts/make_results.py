@@ -90,7 +90,9 @@ def page(docs: list[dict], terrains: list[dict]) -> str:
     lines += [
         "",
         "Wall time includes the recovery fits and the robust reliability's performs; the trials",
-        "are the curriculum's 20,000 (the performs are not counted among them).",
+        "are the curriculum's 20,000 (the performs are not counted among them). The runs shared",
+        "one 2-core machine with other work, often another run: their times are not a benchmark",
+        "(`acrocur bench` is).",
     ]
     if terrains:
         lines += ["", "## Terrain", "", *terrain_table(terrains)]
