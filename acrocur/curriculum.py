@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from acrocur import recovery, robust, skill_model
+from acrocur import gaits, recovery, robust, skill_model
 from acrocur.action import Action
 from acrocur.experience_log import (
     ExperienceLog,
@@ -293,17 +293,17 @@ class Curriculum:
         landings: Sequence[tuple[int, FigureState]] | None = None,
         hops: int = recovery.FIT_HOPS,
         own: bool = False,
-    ) -> None:
+    ) -> bool:
         """Fit the recovery for ``skill``'s trials from ``landings`` (default: the landing
         states of the log's successes), to stand ``hops`` hops, once: a resumed run finds it in
         models/. ``own``: the one fitted mid-explore from the skill's own landings, which
         supersedes the one before it; that one, for a skill that fits its own, is the latest R
         fitted before it, taken as it is, where there is one. On the gait library of the run's
         hop model (built once, models/gaits.json). Simulation outside the trials, on the
-        runner's workers."""
+        runner's workers. Whether there is one now (none: no gait to recover onto)."""
         path = recovery_path(self.run_dir, skill.name, own=own)
         if path.is_file():
-            return
+            return True
         # The Rs fitted before this one: taken over, or where the search may start
         # (recovery.fit scores them)
         earlier = [
@@ -324,12 +324,18 @@ class Curriculum:
             # that one did, and cost a minute (docs/decisions.md, "Hop-roll fits its own R").
             model = dataclasses.replace(fitted[-1], first_trial=self.next_trial)
             skill_model.save(self.run_dir, model, name=path.stem)
-            return
+            return True
         hop = skill_model.load(self.run_dir, "hop")
         lo, hi = hop.verified
+        try:
+            library = gait_library(self.run_dir, self.morph, self.log.timestep, hop)
+        except gaits.NoGait:
+            # No gait to recover onto (C5, seed 1: hops verified to 0.49 m/s, none settles):
+            # the skill's trials recover by the rule, as before any R is fitted.
+            return False
         model = recovery.fit(
             self.runner,
-            gait_library(self.run_dir, self.morph, self.log.timestep, hop),
+            library,
             make_skill("hop", self.morph).space,
             (lo + hi) / 2,
             recovery_landings(self.run_dir) if landings is None else landings,
@@ -342,6 +348,7 @@ class Curriculum:
         )
         model.first_trial = self.next_trial
         skill_model.save(self.run_dir, model, name=path.stem)
+        return True
 
     def fit_own_recovery(self, skill: Skill, index: int) -> bool:
         """Fit ``skill``'s own R from its full-turn landings so far, where there are
@@ -353,8 +360,7 @@ class Curriculum:
         landings = recovery_landings(self.run_dir, turned=skill.name, before=self.next_trial)
         if len(landings) < recovery.MIN_FIT_LANDINGS:
             return False
-        self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)
-        return True
+        return self.fit_recovery(skill, index, landings, hops=recovery.RECOVERY_HOPS, own=True)
 
     def drive(
         self, skill: Skill, phase: Phase, until: int | None = None, own_recovery: bool = True

@@ -298,6 +298,10 @@ class GaitFinder:
         return x[:6], x[6:]
 
 
+class NoGait(ValueError):
+    """A hop model none of whose gaits settles, or solves to a fixed point, in its range."""
+
+
 def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
     """The gait library of a run's hop model (a ChainModel of speed), up to ``top`` m/s.
 
@@ -327,7 +331,7 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
         if (K := _gain(finder, base, e0, p0)) is not None:
             found[v], bases[v] = (e0, p0, K), base
     if not found:
-        raise ValueError("the hop model has no gait that settles within its verified range")
+        raise NoGait("the hop model has no gait that settles within its verified range")
     for v in grid:
         if v in found or not min(found) < v < max(found):
             continue
