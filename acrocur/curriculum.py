@@ -10,15 +10,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from acrocur import gaits, recovery, robust, skill_model
 from acrocur.action import Action
+from acrocur.documents import bounded, read_json, read_toml, shown
 from acrocur.experience_log import (
     ExperienceLog,
     as_dicts,
@@ -48,6 +49,10 @@ from acrocur.trial import TrialOutcome, TrialSpec
 DEFAULT_PLAN = Path(__file__).with_name("curriculum.toml")
 RECOVERY_FIT_SEED = 9  # the seed's last part for a recovery fit (phases use 0, 1, 2)
 ROBUST_SEED = 8  # the seed's last part for the robust reliability's requests
+# Shares are relative (renormalised over the skills a run learns); bounded so that their sum
+# and each skill's trials stay finite numbers.
+MAX_SHARE = 1e6
+ENTRY_FIELDS = ("name", "uses", "share")  # of a [[skill]] table
 
 
 class CurriculumError(ValueError):
@@ -62,10 +67,12 @@ class SkillEntry:
 
 
 def load_plan(path: Path = DEFAULT_PLAN) -> list[SkillEntry]:
-    try:
-        doc = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise CurriculumError(f"{path}: cannot read the curriculum: {e}") from None
+    doc = read_toml(path, CurriculumError, "curriculum file")
+    for key in doc:
+        if key != "skill":
+            raise CurriculumError(
+                f"{path}: unknown field {key!r}; a curriculum holds [[skill]] tables only"
+            )
     return parse_plan(doc.get("skill", []), path)
 
 
@@ -74,36 +81,53 @@ def plan_as_dicts(entries: Sequence[SkillEntry]) -> list[dict]:
     return [{"name": e.name, "uses": list(e.uses), "share": e.share} for e in entries]
 
 
-def parse_plan(tables: Sequence[dict], path: Path | str) -> list[SkillEntry]:
+def parse_plan(tables: Any, path: Path | str) -> list[SkillEntry]:
     """The ``[[skill]]`` tables of a curriculum (``path``: where they came from, for errors)."""
-    entries = []
+    if not isinstance(tables, list):
+        raise CurriculumError(
+            f"{path}: skill must be [[skill]] tables (name, uses, share), got {shown(tables)}"
+        )
+    entries: list[SkillEntry] = []
     for i, raw in enumerate(tables):
-        name = raw.get("name")
-        if name not in SKILLS:
-            raise CurriculumError(
-                f"{path}: skill[{i}] names unknown skill {name!r}; "
-                f"known skills: {', '.join(SKILLS)}"
-            )
-        share = raw.get("share")
-        if not isinstance(share, int | float) or share <= 0:
-            raise CurriculumError(f"{path}: skill[{i}].share must be a positive number")
-        uses = tuple(raw.get("uses", []))
-        earlier = {e.name for e in entries}
-        for used in uses:
-            if used not in earlier:
-                raise CurriculumError(
-                    f"{path}: skill[{i}] {name} uses {used!r}, which is not learned before it"
-                )
-        missing = [n for n in SKILLS[name].needs if n not in uses]
-        if missing:
-            raise CurriculumError(
-                f"{path}: skill[{i}] {name} needs {', '.join(missing)} (its trials call on "
-                f"them): add them to its uses"
-            )
-        entries.append(SkillEntry(name, uses, float(share)))
+        entries.append(_entry(raw, f"{path}: skill[{i}]", entries))
     if not entries:
         raise CurriculumError(f"{path}: no [[skill]] entries")
     return entries
+
+
+def _entry(raw: Any, where: str, earlier: list[SkillEntry]) -> SkillEntry:
+    """One [[skill]] table, after the ``earlier`` ones."""
+    if not isinstance(raw, dict):
+        raise CurriculumError(f"{where} must be a [[skill]] table (name, uses, share)")
+    for key in raw:
+        if key not in ENTRY_FIELDS:
+            raise CurriculumError(f"{where}: unknown field {key!r} (known: name, uses, share)")
+    name = raw.get("name")
+    if not isinstance(name, str) or name not in SKILLS:
+        raise CurriculumError(
+            f"{where} names unknown skill {shown(name)}; known skills: {', '.join(SKILLS)}"
+        )
+    if name in {e.name for e in earlier}:
+        raise CurriculumError(f"{where}: {name} is in the curriculum twice; keep one of them")
+    share = bounded(raw.get("share"), MAX_SHARE)
+    if share is None or share <= 0:
+        raise CurriculumError(
+            f"{where}.share must be a positive number (its part of the budget) of at most "
+            f"{MAX_SHARE:g}, got {shown(raw.get('share'))}"
+        )
+    uses = raw.get("uses", [])
+    if not isinstance(uses, list) or not all(isinstance(u, str) for u in uses):
+        raise CurriculumError(f"{where}.uses must be a list of skill names, got {shown(uses)}")
+    for used in uses:
+        if used not in {e.name for e in earlier}:
+            raise CurriculumError(f"{where} {name} uses {used!r}, which is not learned before it")
+    missing = [n for n in SKILLS[name].needs if n not in uses]
+    if missing:
+        raise CurriculumError(
+            f"{where} {name} needs {', '.join(missing)} (its trials call on them): add them "
+            f"to its uses"
+        )
+    return SkillEntry(name, tuple(uses), share)
 
 
 def select(plan: Sequence[SkillEntry], skills: Sequence[str] | None) -> list[SkillEntry]:
@@ -270,7 +294,7 @@ class Curriculum:
         has a verified range and keep it in the model. A resume finds it kept with the same
         model and measures nothing again."""
         path = skill_model.model_path(self.run_dir, skill.name)
-        before = json.loads(path.read_text()) if path.is_file() else {}
+        before = _kept_model(path)
         fitted = json.loads(json.dumps({**model.to_dict(), "robust": {}}))  # as on disk
         kept = before.get("robust") or {}
         if kept.get("requests") == self.robust_requests and {**before, "robust": {}} == fitted:
@@ -313,11 +337,7 @@ class Curriculum:
         ]
         if own:
             earlier.append(recovery_path(self.run_dir, skill.name))
-        fitted = [
-            recovery.RecoveryModel.from_dict(json.loads(p.read_text()))
-            for p in earlier
-            if p.is_file()
-        ]
+        fitted = [skill_model.read(p, kind="recovery") for p in earlier if p.is_file()]
         if not own and skill.refits_recovery_at is not None and fitted:
             # A skill that fits its own R a quarter in takes the latest R fitted before it for
             # the trials until then: fitted now, its R would learn other skills' landings, as
@@ -419,6 +439,15 @@ class Curriculum:
         return outcomes
 
 
+def _kept_model(path: Path) -> dict[str, Any]:
+    """The model file a skill's model is about to replace, as written; empty where there is
+    none, or one that holds no model: it is fitted again (and its robust reliability measured)."""
+    try:
+        return read_json(path, skill_model.ModelError, "model file")
+    except skill_model.ModelError:
+        return {}
+
+
 # The landing that ends a skill's own stage, per skill whose trials recover after it.
 SKILL_LANDING = {"flip": 1, "hop-flip": PRE_HOPS + 1, "hop-roll": PRE_HOPS + 1}
 
@@ -496,7 +525,7 @@ def own_recovery_start(run_dir: Path, skill: Skill) -> int:
     path = fitted_recovery_path(run_dir, skill.name)
     if skill.name not in skill.recovery_skills or path is None:
         return 0
-    return int(json.loads(path.read_text()).get("first_trial", 0))
+    return skill_model.read(path, kind="recovery").first_trial
 
 
 def candidate_query(skill: Skill, since: int = 0) -> str:

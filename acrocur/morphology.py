@@ -10,16 +10,29 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
-import tomllib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+from acrocur.documents import bounded, read_toml, shown
 
 # s: the ground contacts' time constant (MuJoCo's solref) where a body file gives none. With
 # MuJoCo's default of 0.02 s, C1 dropped upright at 4 m/s sank 28.5 mm into the ground and its
 # leg touched down; at 0.002 s, at most 2.2 mm up to 5 m/s (docs/morphologies.md, "The ground").
 FIRM_GROUND = 0.002
+
+# The largest value of each kind a body file may give: far beyond any real acrobot (C1: 0.6 m,
+# 5 kg, 600 N·m), there so that a typo or an overflow (inf, 1e300, a 400-digit integer) is
+# refused naming its field, before MuJoCo computes with it.
+MAX_LENGTH = 100.0  # m: lengths, radii and the foot's offset
+MAX_MASS = 1e4  # kg
+MAX_TORQUE = 1e6  # N·m: the hip's torque limit, and the ankle's per rad and per rad/s
+MAX_INERTIA = MAX_MASS * MAX_LENGTH**2  # kg·m²: the hip's armature
+MAX_ANGLE = 2 * math.pi  # rad: either end of a joint's range, within a turn of upright
+MAX_FRICTION = 100.0  # 1: real ground and feet lie below 2
+MAX_TIMECONST = 1.0  # s: a contact softer than this is no ground to hop on
 
 
 class MorphologyError(ValueError):
@@ -28,10 +41,12 @@ class MorphologyError(ValueError):
 
 @dataclass(frozen=True)
 class Field:
-    """One field of a body file: its unit, what it means, and the values it may take."""
+    """One field of a body file: its unit, what it means, and the values it may take: of
+    ``kind``, and at most ``most`` (in ``unit``) from zero."""
 
     unit: str
     doc: str
+    most: float
     kind: str = "positive"  # positive | nonnegative | real | range
     default: float | None = None  # the value of a field left out; None: the field is required
 
@@ -39,38 +54,44 @@ class Field:
 # section -> field -> Field. Sections marked optional below may be left out whole.
 SCHEMA: dict[str, dict[str, Field]] = {
     "leg": {
-        "length": Field("m", "foot joint (ankle point) to hip"),
-        "mass": Field("kg", "mass of the leg link"),
-        "radius": Field("m", "capsule radius of the leg link"),
+        "length": Field("m", "foot joint (ankle point) to hip", MAX_LENGTH),
+        "mass": Field("kg", "mass of the leg link", MAX_MASS),
+        "radius": Field("m", "capsule radius of the leg link", MAX_LENGTH),
     },
     "body": {
-        "length": Field("m", "hip to the top of the body link"),
-        "mass": Field("kg", "mass of the body link"),
-        "radius": Field("m", "capsule radius of the body link"),
+        "length": Field("m", "hip to the top of the body link", MAX_LENGTH),
+        "mass": Field("kg", "mass of the body link", MAX_MASS),
+        "radius": Field("m", "capsule radius of the body link", MAX_LENGTH),
     },
     "foot": {
-        "length": Field("m", "heel to toe, the whole capsule"),
-        "mass": Field("kg", "mass of the foot"),
-        "radius": Field("m", "capsule radius of the foot"),
-        "offset": Field("m", "forward shift of the foot's centre from the leg axis", "real"),
+        "length": Field("m", "heel to toe, the whole capsule", MAX_LENGTH),
+        "mass": Field("kg", "mass of the foot", MAX_MASS),
+        "radius": Field("m", "capsule radius of the foot", MAX_LENGTH),
+        "offset": Field(
+            "m", "forward shift of the foot's centre from the leg axis", MAX_LENGTH, "real"
+        ),
     },
     "hip": {
         "range": Field(
-            "rad", "hip angle limits [lo, hi]; positive leans the body forward", "range"
+            "rad",
+            "hip angle limits [lo, hi]; positive leans the body forward",
+            MAX_ANGLE,
+            "range",
         ),
-        "torque_limit": Field("N·m", "largest hip torque the motor can give"),
-        "armature": Field("kg·m²", "rotor inertia added to the hip", "nonnegative"),
+        "torque_limit": Field("N·m", "largest hip torque the motor can give", MAX_TORQUE),
+        "armature": Field("kg·m²", "rotor inertia added to the hip", MAX_INERTIA, "nonnegative"),
     },
     "ankle": {
-        "stiffness": Field("N·m/rad", "spring of the passive ankle"),
-        "damping": Field("N·m·s/rad", "damper of the passive ankle", "nonnegative"),
-        "range": Field("rad", "ankle angle limits [lo, hi]", "range"),
+        "stiffness": Field("N·m/rad", "spring of the passive ankle", MAX_TORQUE),
+        "damping": Field("N·m·s/rad", "damper of the passive ankle", MAX_TORQUE, "nonnegative"),
+        "range": Field("rad", "ankle angle limits [lo, hi]", MAX_ANGLE, "range"),
     },
     "contact": {
-        "friction": Field("1", "sliding friction coefficient with the ground"),
+        "friction": Field("1", "sliding friction coefficient with the ground", MAX_FRICTION),
         "timeconst": Field(
             "s",
             "time constant of the ground's contacts (MuJoCo solref); smaller is firmer",
+            MAX_TIMECONST,
             default=FIRM_GROUND,
         ),
     },
@@ -192,13 +213,7 @@ def resolve(name_or_path: str) -> Morphology:
 
 def load_file(path: Path | str) -> Morphology:
     """Read and check one body file."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise MorphologyError(f"{path}: not valid TOML: {e}") from None
-    except OSError as e:
-        raise MorphologyError(f"{path}: cannot read: {e.strerror}") from None
+    raw = read_toml(path, MorphologyError, "body file")
     return from_dict(raw, source=str(path))
 
 
@@ -276,19 +291,31 @@ def _check_value(value: Any, spec: Field, where: str) -> float | tuple[float, fl
     if spec.kind == "range":
         ok = isinstance(value, list) and len(value) == 2 and all(_is_number(v) for v in value)
         if not ok:
-            raise MorphologyError(f"{where} must be [lo, hi] in {spec.unit}, got {value!r}")
-        lo, hi = float(value[0]), float(value[1])
+            raise MorphologyError(f"{where} must be [lo, hi] in {spec.unit}, got {shown(value)}")
+        lo, hi = (_within(v, spec, where) for v in value)
         if not lo < hi:
             raise MorphologyError(f"{where} must have lo < hi, got {value!r}")
         return (lo, hi)
     if not _is_number(value):
-        raise MorphologyError(f"{where} must be a number in {spec.unit}, got {value!r}")
-    value = float(value)
+        unit = "" if spec.unit == "1" else f" in {spec.unit}"
+        raise MorphologyError(f"{where} must be a number{unit}, got {shown(value)}")
     if spec.kind == "positive" and not value > 0:
-        raise MorphologyError(f"{where} must be positive ({spec.unit}), got {value}")
+        raise MorphologyError(f"{where} must be positive ({spec.unit}), got {shown(value)}")
     if spec.kind == "nonnegative" and value < 0:
-        raise MorphologyError(f"{where} must not be negative ({spec.unit}), got {value}")
-    return value
+        raise MorphologyError(f"{where} must not be negative ({spec.unit}), got {shown(value)}")
+    return _within(value, spec, where)
+
+
+def _within(value: int | float, spec: Field, where: str) -> float:
+    """A number of the file as a float, refused beyond the field's bound (inf among them)."""
+    checked = bounded(value, spec.most)
+    if checked is None:
+        within = "lie within ±" if spec.kind in ("real", "range") else "be at most "
+        unit = "" if spec.unit == "1" else f" {spec.unit}"
+        raise MorphologyError(
+            f"{where} must {within}{spec.most:g}{unit}, beyond any real body; got {shown(value)}"
+        )
+    return checked
 
 
 def _is_number(value: Any) -> bool:

@@ -124,7 +124,7 @@ def run_skills(run_dir: Path, skills: set[str], *, missing_ok: bool = False) -> 
     for name in sorted({"hop", *skills} - {STAND}):
         try:
             models[name] = skill_model.load(run_dir, name)
-        except skill_model.ModelError:
+        except skill_model.NoModel:
             if missing_ok and name != "hop":
                 continue
             raise LinkError(
@@ -133,16 +133,19 @@ def run_skills(run_dir: Path, skills: set[str], *, missing_ok: bool = False) -> 
     hop = models["hop"]
     context = [("hop", context_text(hop))]
     if hop.verified is not None:
+        morph = run_folder.stored_morphology(doc)
         try:
-            morph = run_folder.stored_morphology(doc)
             library = gait_library(run_dir, morph, doc["timestep"], hop)
             context.append((GAITS, model_text(library.to_dict())))
+        except skill_model.ModelError:
+            raise  # a models/gaits.json that holds none is named, not taken for the case below
         except ValueError:
             pass  # no hop gait settles: the hops are the hop model's actions
     for name in sorted(set(models) - {"hop"}):
         path = fitted_recovery_path(run_dir, name)
         if path is not None:
-            context.append((f"recovery-{name}", model_text(json.loads(path.read_text()))))
+            document = skill_model.read_document(path, "recovery")
+            context.append((f"recovery-{name}", model_text(document)))
     return RunSkills(models, tuple(context))
 
 

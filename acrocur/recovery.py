@@ -130,7 +130,7 @@ class RecoveryModel:
             d["target"],
             d.get("held_out", []),
             d["trial_ids"],
-            d.get("first_trial", 0),
+            int(d.get("first_trial", 0)),
             d.get("hops", FIT_HOPS),
         )
 

@@ -65,7 +65,7 @@ def build(run_dir: Path) -> dict[str, Any]:
             continue
         try:
             model = skill_model.load(run_dir, name)
-        except skill_model.ModelError:
+        except skill_model.NoModel:
             # With no success there is nothing to fit: say so, rather than that a model may come
             # (a body that cannot stand on its foot finds no hop at all). A success outside the
             # grid explore searches (a roll backwards) is none to start from either.
@@ -156,7 +156,7 @@ def _verified(run_dir: Path, name: str) -> bool:
     """Whether the run has a ``name`` model with a verified range."""
     try:
         return skill_model.load(run_dir, name).verified is not None
-    except skill_model.ModelError:
+    except skill_model.NoModel:
         return False
 
 

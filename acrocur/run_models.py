@@ -17,7 +17,15 @@ from acrocur.atomic_file import write_text
 from acrocur.experience_log import model_text
 from acrocur.morphology import Morphology
 from acrocur.simulator import Simulator
-from acrocur.skill_model import ChainModel, ModelError, load, model_path
+from acrocur.skill_model import (
+    ChainModel,
+    ModelError,
+    NoModel,
+    load,
+    model_path,
+    read,
+    read_document,
+)
 from acrocur.skills.base import Skill
 
 GAITS = "gaits"  # RUN/models/gaits.json: the hop model's gait library (gaits.py)
@@ -36,7 +44,7 @@ def gait_library(
     kept in RUN/models/gaits.json."""
     path = model_path(run_dir, GAITS)
     if path.is_file():
-        return gaits.GaitLibrary.from_dict(json.loads(path.read_text()))
+        return read(path, kind="gaits")
     library = gaits.build(Simulator(morph, timestep=timestep), hop)
     write_text(path, json.dumps(library.to_dict(), indent=1) + "\n")
     return library
@@ -52,7 +60,7 @@ def trial_context(
     for name in skill.needs if names is None else names:
         try:
             model = load(run_dir, name)
-        except ModelError:
+        except NoModel:
             if name in skill.needs_any or name in skill.optional:
                 continue
             raise ModelError(
@@ -72,7 +80,7 @@ def trial_context(
         else:
             path = fitted_recovery_path(run_dir, name)
         if path is not None:
-            context.append((f"recovery-{name}", model_text(json.loads(path.read_text()))))
+            context.append((f"recovery-{name}", model_text(read_document(path, "recovery"))))
     return tuple(context)
 
 

@@ -31,12 +31,17 @@ import numpy as np
 
 from acrocur.action import Action, interpolate
 from acrocur.atomic_file import write_text
+from acrocur.documents import bounded, read_json, shown
 
 MODELS = "models"
 
 
 class ModelError(ValueError):
-    pass
+    """A model that is not there, or a file that holds none; the message names it."""
+
+
+class NoModel(ModelError):
+    """No model file: the skill is not learned (yet). A file that holds no model is not this."""
 
 
 @dataclass(frozen=True)
@@ -400,11 +405,77 @@ def save(run_dir: Path, model: Model, name: str | None = None) -> Path:
 def load(run_dir: Path, skill: str) -> Model:
     path = model_path(run_dir, skill)
     if not path.is_file():
-        raise ModelError(
+        raise NoModel(
             f"no {skill} model in {run_dir} (learn the skill first: "
             f"acrocur learn {run_dir} --skills {skill})"
         )
+    return read(path)
+
+
+def read(path: Path, kind: str | None = None) -> Model:
+    """The model in file ``path`` (of ``kind`` where given: "recovery"), checked; a
+    :class:`ModelError` naming the file, and the fix, where it holds none."""
+    return _parsed(path, kind)[1]
+
+
+def read_document(path: Path, kind: str | None = None) -> dict[str, Any]:
+    """A model file's JSON as written (what a trial's context carries), checked as :func:`read`
+    checks it."""
+    return _parsed(path, kind)[0]
+
+
+def _parsed(path: Path, kind: str | None) -> tuple[dict[str, Any], Model]:
+    fix = (
+        f"restore it, or move it away and run acrocur learn {Path(path).parent.parent} "
+        f"to fit it again from the log"
+    )
     try:
-        return model_from_dict(json.loads(path.read_text()))
-    except (json.JSONDecodeError, KeyError, TypeError) as e:
-        raise ModelError(f"{path}: not a readable model ({e})") from None
+        d = read_json(path, ModelError, "model file")
+    except ModelError as e:
+        raise ModelError(f"{e}; {fix}") from None
+    try:
+        if kind is not None and d.get("kind", "chain") != kind:
+            raise ValueError(f"it holds a {d.get('kind', 'chain')!r} model, not a {kind!r} one")
+        model = model_from_dict(d)
+        _check(model)
+    except KeyError as e:
+        problem = f"field {e.args[0]!r} is missing"
+    # (what a value of a wrong type raises as it is built: a file edited or damaged by hand)
+    except (TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
+        problem = (str(e).splitlines() or [type(e).__name__])[0]
+    else:
+        return d, model
+    raise ModelError(f"{path}: not a model acrocur wrote ({problem}); {fix}")
+
+
+def _check(model: Model) -> None:
+    """Raise ValueError where a skill model's values are of types no fit writes, which a query
+    or a report would trip on later. (A recovery and a gait library are checked as they are
+    built.)"""
+    if not isinstance(model, ChainModel | NearestModel | ChainReliability):
+        return
+    if not isinstance(model.skill, str):
+        raise ValueError(f"skill must be a string, got {shown(model.skill)}")
+    r = model.reliability
+    if r is not None and not (_finite(r) and 0 <= r <= 1):
+        raise ValueError(f"reliability must be null or a share in [0, 1], got {shown(r)}")
+    for name in ("validation", "robust"):
+        if not isinstance(getattr(model, name), dict):
+            raise ValueError(f"{name} must be an object")
+    ranges: dict = {}
+    if isinstance(model, ChainModel):
+        if not model.anchors or not all(_finite(a.s) for a in model.anchors):
+            raise ValueError("anchors must be a list of anchors with finite numbers s")
+        ranges = {model.param: model.verified} if model.verified is not None else {}
+    elif isinstance(model, NearestModel):
+        if not model.points:
+            raise ValueError("points must hold at least one point")
+        ranges = model.verified or {}
+    for param, pair in ranges.items():
+        ok = len(pair) == 2 and all(_finite(v) for v in pair) and pair[0] <= pair[1]
+        if not ok:
+            raise ValueError(f"range.{param} must be [lo, hi], finite numbers, got {list(pair)}")
+
+
+def _finite(v: Any) -> bool:
+    return bounded(v) is not None

@@ -24,16 +24,19 @@ between them, over a floor ``PIT_DEPTH`` below, and each obstacle a block on the
 
 from __future__ import annotations
 
-import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from acrocur.documents import bounded, read_toml, shown
+
 CLEAR_START = 2.0  # m of flat ground after the start before any feature
 PIT_DEPTH = 0.5  # m: the floor of the gaps, below the ground
+# m: the bound of a terrain file's numbers, beyond any course (a traversal ends after
+# traverse.MAX_HOPS landings, some 300 m); there to refuse inf, 1e300 or a 400-digit integer
+MAX_DISTANCE = 10_000.0
 
 
 class TerrainError(ValueError):
@@ -136,15 +139,7 @@ _FIELDS = {"gap": ("start", "width"), "obstacle": ("start", "width", "height")}
 
 def load(path: Path | str) -> Terrain:
     """The terrain of a TOML file, checked field by field."""
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise TerrainError(f"{path}: no such terrain file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise TerrainError(f"{path}: cannot read it ({e})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise TerrainError(f"{path}: not valid TOML ({e})") from None
+    doc = read_toml(path, TerrainError, "terrain file")
     return from_dict(doc, where=str(path))
 
 
@@ -181,6 +176,7 @@ def from_dict(doc: dict[str, Any], *, where: str = "terrain") -> Terrain:
                 if n != "start" and values[n] <= 0:
                     raise TerrainError(f"{label}: {n} must be positive, got {values[n]}")
             items[kind].append(values)
+    seed, difficulty = _drawn(doc, where)
     gaps = tuple(Gap(**v) for v in items["gap"])
     obstacles = tuple(Obstacle(**v) for v in items["obstacle"])
     terrain = Terrain(
@@ -188,17 +184,32 @@ def from_dict(doc: dict[str, Any], *, where: str = "terrain") -> Terrain:
         length,
         gaps,
         obstacles,
-        seed=doc.get("seed"),
-        difficulty=doc.get("difficulty"),
+        seed=seed,
+        difficulty=difficulty,
     )
     _check_layout(terrain, where)
     return terrain
 
 
+def _drawn(doc: dict[str, Any], where: str) -> tuple[int | None, str | None]:
+    """The seed and difficulty a drawn terrain's file keeps (None in a hand-made one's). The
+    seed goes into the traversal's row, an int64."""
+    seed, difficulty = doc.get("seed"), doc.get("difficulty")
+    whole = isinstance(seed, int) and not isinstance(seed, bool)
+    if seed is not None and not (whole and 0 <= seed < 2**63):
+        raise TerrainError(f"{where}: seed must be a whole number in [0, 2^63), got {shown(seed)}")
+    if difficulty is not None and not isinstance(difficulty, str):
+        raise TerrainError(f"{where}: difficulty must be a string, got {shown(difficulty)}")
+    return seed, difficulty
+
+
 def _number(v: Any, label: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise TerrainError(f"{label} must be a finite number (m), got {v!r}")
-    return float(v)
+    number = bounded(v, MAX_DISTANCE)
+    if number is None:
+        raise TerrainError(
+            f"{label} must be a finite number (m) within ±{MAX_DISTANCE:g}, got {shown(v)}"
+        )
+    return number
 
 
 def _check_layout(t: Terrain, where: str) -> None:

@@ -300,7 +300,8 @@ def _read_kept(path: Path, digest: str) -> dict | None:
         kept = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return kept if kept.get("digest") == digest else None
+    # anything else (a list, another run's): rehearsed again
+    return kept if isinstance(kept, dict) and kept.get("digest") == digest else None
 
 
 def _cruising(sim: Simulator, gaits: GaitLibrary, cruise: float, hops: int) -> list[Landing]:

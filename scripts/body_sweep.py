@@ -46,6 +46,12 @@ def main(argv: list[str] | None = None) -> int:
         names = [morphology.resolve(b).name for b in bodies]
     except morphology.MorphologyError as e:
         p.error(str(e))
+    for body, name in zip(bodies, names, strict=True):
+        if not _plain(name):
+            p.error(
+                f"{body}: its name {name!r} would name the run folder OUT/<name>: give the "
+                f"body a plain name (no '/', '\\' or leading '.')"
+            )
     if len(set(names)) < len(names):
         p.error(f"two bodies share a name ({', '.join(names)}): their runs would be one folder")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -78,6 +84,17 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(table(docs))
     return 0
+
+
+def _plain(name: str) -> bool:
+    """Whether a body's name is one folder inside OUT: not absolute, no path separator, no
+    '..' (``OUT/../../elsewhere`` would learn elsewhere), not hidden, no NUL."""
+    return (
+        name.strip() == name
+        and bool(name)
+        and not name.startswith(".")
+        and not any(c in name for c in "/\\\0")
+    )
 
 
 def table(docs: dict[str, dict]) -> str:
