@@ -6,16 +6,20 @@ Exit codes: 0 done, 1 an error (one line naming the bad thing), 2 a usage error.
 from __future__ import annotations
 
 import csv
+import datetime as dt
+import decimal
 import errno
 import io
 import json
 import math
 import sys
+import uuid
 from pathlib import Path
 
 import click
+import duckdb
 
-from acrocur import learning
+from acrocur import experience_log, learning, user_sql
 from acrocur import model as model_mod
 from acrocur import morphology as morphology_mod
 from acrocur import report as report_mod
@@ -27,7 +31,7 @@ from acrocur.curriculum import CurriculumError
 from acrocur.log_files import LogFileError
 from acrocur.morphology import MorphologyError
 from acrocur.progress import Progress
-from acrocur.run_folder import RunError
+from acrocur.run_folder import INT64_MAX, TIMESTEP_RANGE, RunError
 from acrocur.runner import RunnerError
 from acrocur.skill_model import ModelError
 from acrocur.skills import TRIAL_KINDS, UnknownSkill
@@ -54,6 +58,12 @@ class Group(click.Group):
             return super().invoke(ctx)
         except USER_ERRORS as e:
             raise click.ClickException(str(e)) from None
+        except duckdb.Error as e:
+            # A query of the run's own failed deep in a file whose footer read (its data
+            # pages damaged): name the file; anything else, DuckDB's first line.
+            run = ctx.meta.get("acrocur.run")
+            found = experience_log.damaged(run) if run is not None else None
+            raise click.ClickException(str(found or str(e).splitlines()[0])) from None
         except WriteError as e:
             raise click.ClickException(
                 f"{e}\nEvery trial written before it is whole. {_fix_for(e.errno)}, then run "
@@ -86,8 +96,20 @@ def _finite(x):
 
 
 def _jsonable(x):
+    """What SQL results hold beside JSON's own types: times as ISO 8601 text, intervals in
+    seconds, decimals as numbers, UUIDs as text, blobs as hex."""
     if hasattr(x, "item"):
         return x.item()
+    if isinstance(x, dt.datetime | dt.date | dt.time):
+        return x.isoformat()
+    if isinstance(x, dt.timedelta):
+        return x.total_seconds()
+    if isinstance(x, decimal.Decimal):
+        return float(x) if x.is_finite() else None
+    if isinstance(x, uuid.UUID):
+        return str(x)
+    if isinstance(x, bytes | bytearray | memoryview):
+        return bytes(x).hex()
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
@@ -106,7 +128,29 @@ def cli():
     """
 
 
-run_argument = click.argument("run", type=click.Path(file_okay=False, path_type=Path))
+class Finite(click.FloatRange):
+    """A float option that is a finite number (click's FloatRange lets nan through)."""
+
+    name = "finite float"
+
+    def convert(self, value, param, ctx):
+        x = super().convert(value, param, ctx)
+        if not math.isfinite(x):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return x
+
+
+FINITE = Finite()
+
+
+def _note_run(ctx, param, value):
+    ctx.meta["acrocur.run"] = value  # shared with the group: it names a damaged batch
+    return value
+
+
+run_argument = click.argument(
+    "run", type=click.Path(file_okay=False, path_type=Path), callback=_note_run
+)
 
 
 def _skills_option(value: str | None) -> list[str] | None:
@@ -136,9 +180,15 @@ def _skills_option(value: str | None) -> list[str] | None:
 @click.option(
     "--workers", "-w", type=click.IntRange(min=1), help="Worker processes. [default: all cores]"
 )
-@click.option("--seed", type=int, help=f"Seed fixing the run. [default: {learning.DEFAULT_SEED}]")
 @click.option(
-    "--timestep", type=float, help=f"Physics time step, s. [default: {model_mod.DEFAULT_TIMESTEP}]"
+    "--seed",
+    type=click.IntRange(0, INT64_MAX),
+    help=f"Seed fixing the run. [default: {learning.DEFAULT_SEED}]",
+)
+@click.option(
+    "--timestep",
+    type=Finite(*TIMESTEP_RANGE),
+    help=f"Physics time step, s. [default: {model_mod.DEFAULT_TIMESTEP}]",
 )
 @click.option(
     "--backend",
@@ -292,11 +342,13 @@ def _emit_chain(answer: dict, as_json: bool) -> None:
 @cli.command(context_settings=CONTEXT)
 @run_argument
 @click.argument("skill")
-@click.option("--speed", type=float, help="Hop speed αv, m/s.")
-@click.option("--length", type=float, help="Length αl, m.")
-@click.option("--height", type=float, help="Height αh, m.")
+@click.option("--speed", type=FINITE, help="Hop speed αv, m/s.")
+@click.option("--length", type=FINITE, help="Length αl, m.")
+@click.option("--height", type=FINITE, help="Height αh, m.")
 @click.option(
-    "--seed", type=click.IntRange(min=0), help="acrobatics: the seed of the random chain drawn."
+    "--seed",
+    type=click.IntRange(0, INT64_MAX),
+    help="acrobatics: the seed of the random chain drawn.",
 )
 @click.option("--simulate", is_flag=True, help="Run the action from rest and report the outcome.")
 @_picture_options
@@ -426,7 +478,9 @@ def perform(run, links, strobe, video, as_json):
     help="A terrain file (TOML: docs/terrain.md).",
 )
 @click.option(
-    "--seed", type=click.IntRange(min=0), help="Draw a random terrain with this seed instead."
+    "--seed",
+    type=click.IntRange(0, INT64_MAX),
+    help="Draw a random terrain with this seed instead.",
 )
 @click.option(
     "--difficulty",
@@ -621,27 +675,35 @@ def report(run, as_json, plots):
     show_default=True,
 )
 def sql(run, query, fmt):
-    """Run read-only SQL over RUN's tables `experiences` and `landings`.
+    """Run one read-only SQL statement (a SELECT, or EXPLAIN of one) over RUN's tables
+    `experiences` and `landings`.
 
     \b
     Example:
       acrocur sql runs/c1 "SELECT phase, count(*), avg(success::int) FROM experiences GROUP BY ALL"
     """
-    import duckdb
-
-    from acrocur.experience_log import connect
-
     learning.open_run(run)
-    con = connect(run, read_only_sql=True)
+    con = None
     try:
-        result = con.execute(query)
-        columns = [d[0] for d in result.description] if result.description else []
-        rows = result.fetchall()
+        con = experience_log.connect(run, read_only_sql=True)
+        columns, rows = user_sql.run(con, user_sql.statement(con, query))
+    except user_sql.NotOneRead as e:
+        raise click.UsageError(str(e)) from None
     except duckdb.Error as e:
         raise click.ClickException(str(e).splitlines()[0]) from None
+    except KeyboardInterrupt:
+        click.echo("stopped by SIGINT: the query was read-only, nothing changed", err=True)
+        sys.exit(130)
     finally:
-        con.close()
+        if con is not None:
+            con.close()
     if fmt == "json":
+        twice = sorted({c for c in columns if columns.count(c) > 1})
+        if twice:
+            raise click.ClickException(
+                f"column name(s) {', '.join(map(repr, twice))} appear more than once; a JSON "
+                f"row keeps one of each: name them apart (… AS name)"
+            )
         _emit_json([dict(zip(columns, r, strict=True)) for r in rows])
     elif fmt == "csv":
         buf = io.StringIO()
@@ -757,7 +819,7 @@ def morphology_show(name, as_json):
 @click.argument("name")
 @click.option(
     "--timestep",
-    type=float,
+    type=Finite(*TIMESTEP_RANGE),
     default=model_mod.DEFAULT_TIMESTEP,
     show_default=True,
     help="Physics time step, s.",

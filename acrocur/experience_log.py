@@ -20,6 +20,7 @@ import datetime as dt
 import functools
 import hashlib
 import json
+import re
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,7 +30,7 @@ import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from acrocur import log_files, run_folder
+from acrocur import documents, log_files, run_folder
 from acrocur.action import Action
 from acrocur.atomic_file import write_atomic, write_text
 from acrocur.physics import FigureState
@@ -245,13 +246,10 @@ def read_context(run_dir: Path, digest: str | None) -> tuple[tuple[str, str], ..
     if digest is None:
         return ()
     path = Path(run_dir) / CONTEXTS / f"{digest}.json"
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise ValueError(f"{path}: the models trial rows name cannot be read: {e}") from None
+    doc = documents.read_json(path, log_files.LogFileError, "context file (models trials used)")
     context = tuple((name, model_text(model)) for name, model in doc.items())
     if context_digest(context) != digest:
-        raise ValueError(f"{path}: does not hold the models its name says (edited?)")
+        raise log_files.LogFileError(f"{path}: does not hold the models its name says (edited?)")
     return context
 
 
@@ -287,7 +285,7 @@ def _run_id(run_dir: Path) -> str | None:
     path = Path(run_dir) / RUN_TOML
     try:
         return tomllib.loads(path.read_text()).get("run_id")
-    except (OSError, tomllib.TOMLDecodeError):
+    except (OSError, ValueError):  # unreadable, not UTF-8, not TOML: read() names it
         return None
 
 
@@ -303,25 +301,62 @@ def connect(run_dir: Path, *, read_only_sql: bool = False) -> duckdb.DuckDBPyCon
     nothing else, and write nowhere."""
     check_files(run_dir)
     con = duckdb.connect(":memory:")
+    con.execute("SET enable_progress_bar_print = false")  # it would print amid the rows
     kind = "TABLE" if read_only_sql else "VIEW"
     for table, schema in ((EXPERIENCES, EXPERIENCE_SCHEMA), (LANDINGS, LANDING_SCHEMA)):
-        if batch_files(run_dir, table):
-            glob = str(Path(run_dir).resolve() / table / "skill=*" / "batch-*.parquet")
-            con.execute(
-                f"CREATE {kind} {table} AS SELECT * FROM read_parquet("
-                f"{_quote(glob)}, hive_partitioning = true, union_by_name = true)"
-            )
+        files = batch_files(run_dir, table)
+        if files:
+            try:
+                con.execute(f"CREATE {kind} {table} AS {_select_files(files)}")
+            except duckdb.Error as e:
+                raise damaged(run_dir) or e from None
         else:
             empty = schema.append(pa.field("skill", pa.string())).empty_table()
             con.register(f"_{table}_empty", empty)
             con.execute(f"CREATE {kind} {table} AS SELECT * FROM _{table}_empty")
             con.unregister(f"_{table}_empty")
     if read_only_sql:
+        # DuckDB leaves its temporary directory (./.tmp) open to file functions even with
+        # external access off; with none, a statement can reach no file at all.
+        con.execute("SET temp_directory = ''")
         con.execute("SET enable_external_access = false")
         con.execute("SET autoinstall_known_extensions = false")
         con.execute("SET autoload_known_extensions = false")
         con.execute("SET lock_configuration = true")
     return con
+
+
+def _select_files(files: list[Path]) -> str:
+    """A SELECT over exactly these batch files, their skill (the folder ``skill=NAME``) as the
+    last column. Each path is escaped for DuckDB's globbing, which would read a run folder
+    named ``runs/br[1]`` as ``runs/br1``; and no hive partitioning, which would take a run
+    folder's own ``key=value`` name for a column."""
+    by_skill: dict[str, list[Path]] = {}
+    for path in files:
+        by_skill.setdefault(path.parent.name.split("=", 1)[1], []).append(path)
+    parts = [
+        f"SELECT *, {_quote(skill)} AS skill FROM read_parquet("
+        f"[{', '.join(_quote(_glob_escaped(p)) for p in paths)}])"
+        for skill, paths in by_skill.items()
+    ]
+    return " UNION ALL ".join(parts)
+
+
+def _glob_escaped(path: Path) -> str:
+    """``path`` as a DuckDB glob that matches it alone: its wildcards in brackets."""
+    return re.sub(r"([\[*?])", r"[\1]", str(Path(path).resolve()))
+
+
+def damaged(run_dir: Path) -> log_files.LogFileError | None:
+    """The error naming the first batch file whose data cannot be read (its footer read,
+    :func:`check_files` passed it), or None: for a failure deep in a query over the run."""
+    for table, schema in SCHEMAS.items():
+        for path in batch_files(run_dir, table):
+            try:
+                _read_rows(path, schema)
+            except log_files.LogFileError as e:
+                return e
+    return None
 
 
 def _quote(s: str) -> str:

@@ -90,10 +90,13 @@ def plan_run(
         raise RunError(
             f"{run_dir} exists and is not a run folder (no run.toml); name a new or empty folder"
         )
-    if trials is not None and trials < 1:
-        raise RunError(f"--trials must be at least 1, got {trials}")
-    if timestep is not None and not (0 < timestep <= 0.01):
-        raise RunError(f"--timestep must be in (0, 0.01] s, got {timestep}")
+    if trials is not None and not 1 <= trials <= run_folder.INT64_MAX:
+        raise RunError(f"--trials must be in [1, {run_folder.INT64_MAX}], got {trials}")
+    lo, hi = run_folder.TIMESTEP_RANGE
+    if timestep is not None and not (lo <= timestep <= hi):
+        raise RunError(f"--timestep must be in [{lo}, {hi}] s, got {timestep}")
+    if seed is not None and not (0 <= seed <= run_folder.INT64_MAX):
+        raise RunError(f"--seed must be in [0, {run_folder.INT64_MAX}], got {seed}")
     if existing is not None:
         plan = _stored_plan(run_dir, existing, curriculum)
         morph = (
@@ -117,6 +120,7 @@ def plan_run(
             skills=tuple(skills) if skills else tuple(existing["skills"]),
             rounds=rounds,
             plan=tuple(plan_as_dicts(plan)),
+            stored_id=existing["run_id"],
         )
         run_folder.check_compatible(existing, config, run_dir)
         # The skills fix how each round's trials are split, so a run continues only with the
@@ -420,7 +424,14 @@ def run_phase(
         next_batch = max(batches, default=-1) + 1
         seed = (doc["seed"], next_batch, 1000 + ("achieve", "explore", "generalize").index(phase))
         p = _phase_by_hand(run_dir, skill, phase, pairs, seed=seed, trials=trials)
-        config = RunConfig(morph, doc["seed"], doc["timestep"], doc["trials"], tuple(doc["skills"]))
+        config = RunConfig(
+            morph,
+            doc["seed"],
+            doc["timestep"],
+            doc["trials"],
+            tuple(doc["skills"]),
+            stored_id=doc["run_id"],
+        )
         progress = progress or Progress(trials, enabled=False)
         with _running(morph, doc["timestep"], progress, workers=workers) as runner:
             curriculum = Curriculum(

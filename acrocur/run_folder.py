@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
+import json
 import platform
-import tomllib
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -20,13 +20,19 @@ from typing import Any
 import mujoco
 import tomli_w
 
-from acrocur import cpu_kernels
+from acrocur import cpu_kernels, documents
 from acrocur import morphology as morphology_mod
 from acrocur.atomic_file import write_text
 from acrocur.morphology import Morphology
 
 RUN_TOML = "run.toml"
 REQUIRED = ("run_id", "seed", "timestep", "trials", "skills", "morphology")
+# TOML's and Parquet's integers: a seed or a budget above it cannot be written.
+INT64_MAX = 2**63 - 1
+# s. Above, MuJoCo's contacts and the PD hip lose their accuracy; below, a trial of a few
+# seconds takes so many steps that a batch (what Ctrl-C waits for) runs for hours: at 1e-9 s a
+# run never reached its first batch's end.
+TIMESTEP_RANGE = (1e-4, 0.01)
 
 
 class RunError(ValueError):
@@ -45,6 +51,9 @@ class RunConfig:
     rounds: tuple[int, ...] = ()
     # the curriculum's [[skill]] tables the run follows (curriculum.plan_as_dicts)
     plan: tuple[dict[str, Any], ...] = ()
+    # a resumed run's id as its run.toml gives it (one from before the id covered the budget,
+    # the skills and the plan keeps its own); None: a new run's, from what defines its rows
+    stored_id: str | None = None
 
     @property
     def budget_rounds(self) -> tuple[int, ...]:
@@ -52,9 +61,33 @@ class RunConfig:
 
     @property
     def run_id(self) -> str:
-        """Fixed by what defines the run's rows, so the same command gives the same rows."""
-        key = f"{self.morphology.digest}:{self.seed}:{self.timestep!r}"
-        return hashlib.sha256(key.encode()).hexdigest()[:12]
+        """Fixed by what defines the run's rows, so the same command gives the same rows, and
+        a batch of a run with another budget, skill list or curriculum is not taken for one."""
+        if self.stored_id is not None:
+            return self.stored_id
+        return identity(
+            self.morphology.digest,
+            self.seed,
+            self.timestep,
+            self.budget_rounds[0],
+            self.skills,
+            self.plan,
+        )
+
+
+def identity(digest: str, seed: int, timestep: float, budget: int, skills, plan) -> str:
+    """The id of a run's rows: the body's digest, the seed, the time step, the first round's
+    budget (a resume that raises it extends the rows), the skills and the curriculum."""
+    key = json.dumps(
+        [digest, seed, repr(timestep), budget, list(skills), [dict(e) for e in plan]],
+        sort_keys=True,
+    )
+    return hashlib.sha256(key.encode()).hexdigest()[:12]
+
+
+def _legacy_identity(digest: str, seed: int, timestep: float) -> str:
+    """The id of a run from before the id covered budget, skills and curriculum."""
+    return hashlib.sha256(f"{digest}:{seed}:{timestep!r}".encode()).hexdigest()[:12]
 
 
 # What shapes a trial's numbers: the simulator, and the numerics of the gaits' LQR and of CMA-ES,
@@ -149,14 +182,57 @@ def read(run_dir: Path) -> dict[str, Any]:
         raise RunError(
             f"{run_dir} is not a run folder (no {RUN_TOML}); start one with acrocur learn"
         )
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise RunError(f"{path}: not valid TOML: {e}") from None
+    doc = documents.read_toml(path, RunError, "run.toml")
     for key in REQUIRED:
         if key not in doc:
             raise RunError(f"{path}: field {key!r} is missing; is this a run folder?")
+    _check_fields(doc, path)
     return doc
+
+
+def _check_fields(doc: dict[str, Any], path: Path) -> None:
+    """Refuse a run.toml whose fields are not what acrocur wrote: an edit there would
+    continue the run under settings its rows were not made with."""
+
+    def bad(key: str, want: str) -> RunError:
+        return RunError(
+            f"{path}: field {key!r} is {doc[key]!r}, not {want}; was it edited? Restore the "
+            f"value the run was started with (its rows hold it)"
+        )
+
+    if not isinstance(doc["run_id"], str):
+        raise bad("run_id", "a string")
+    if not _whole(doc["seed"]) or not 0 <= doc["seed"] <= INT64_MAX:
+        raise bad("seed", f"a whole number in [0, {INT64_MAX}]")
+    step = doc["timestep"]
+    if not isinstance(step, float) or not TIMESTEP_RANGE[0] <= step <= TIMESTEP_RANGE[1]:
+        raise bad("timestep", f"a time step in [{TIMESTEP_RANGE[0]}, {TIMESTEP_RANGE[1]}] s")
+    if not _whole(doc["trials"]) or doc["trials"] < 1:
+        raise bad("trials", "a whole number of at least 1")
+    rounds = doc.get("rounds", [doc["trials"]])
+    if not isinstance(rounds, list) or not rounds or not all(_whole(r) for r in rounds):
+        raise bad("rounds", "a list of whole numbers")
+    if not isinstance(doc["skills"], list) or not all(isinstance(k, str) for k in doc["skills"]):
+        raise bad("skills", "a list of skill names")
+    body = doc["morphology"]
+    fields = (("name", str), ("digest", str), ("values", dict))
+    if not isinstance(body, dict) or not all(isinstance(body.get(k), t) for k, t in fields):
+        raise RunError(f"{path}: [morphology] lacks its name, digest or values; was it edited?")
+    plan = doc.get("curriculum", [])
+    if not isinstance(plan, list) or not all(isinstance(e, dict) for e in plan):
+        raise bad("curriculum", "a list of [[curriculum]] tables")
+    args = (body["digest"], doc["seed"], doc["timestep"])
+    ids = (identity(*args, rounds[0], doc["skills"], plan), _legacy_identity(*args))
+    if doc["run_id"] not in ids:
+        raise RunError(
+            f"{path}: its run_id {doc['run_id']} is not that of its body, seed, time step, "
+            f"budget, skills and curriculum; was it edited? Restore the values the run was "
+            f"started with: its rows were made with them"
+        )
+
+
+def _whole(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
 
 
 def stored_rounds(doc: dict[str, Any]) -> tuple[int, ...]:

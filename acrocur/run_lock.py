@@ -51,8 +51,12 @@ class RunLock:
         # drop a POSIX lock, so this one descriptor is the only one used.
         now = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
         note = f"acrocur learn (pid {os.getpid()} on {socket.gethostname()}, since {now})"
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, note.encode(), 0)
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, note.encode(), 0)
+        except OSError as e:  # a full disk: nothing of the run is written yet
+            os.close(fd)
+            raise WriteError(self.path, e) from None
         self._fd = fd
         return self
 

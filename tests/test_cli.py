@@ -166,7 +166,7 @@ def _bad_body(tmp_path, old, new):
         ("unknown field", "unknown field body.colour"),
         ("negative mass", "field body.mass must be positive"),
         ("negative length", "field leg.length must be positive"),
-        ("zero trials", "--trials must be at least 1"),
+        ("zero trials", "--trials must be in [1, "),
         ("unknown skill", "unknown skill 'cartwheel'"),
     ],
 )
