@@ -9,13 +9,16 @@ import math
 import shutil
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
+import tomli_w
 from conftest import learn_small, load_script
 
-from acrocur import learning, report, skill_model
+from acrocur import learning, report, run_folder, skill_model
 from acrocur.action import Action, Piece
 from acrocur.curriculum import DEFAULT_PLAN, load_plan, split_budget
-from acrocur.experience_log import fetch, read_trial
+from acrocur.experience_log import batch_files, fetch, read_trial
 from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.phases.generalize_nearest import (
     BOX_TOLERANCE,
@@ -377,16 +380,26 @@ def test_an_acrobatics_query_without_a_verified_skill_to_chain_is_refused(
         learning.query_chain(run, None)
     # planned with hop-roll and acrobatics, the report names what acrobatics lacks: not hop
     # and flip, which verified ranges
-    toml = run / "run.toml"
-    planned = toml.read_text()
-    assert '    "hop-flip",\n]' in planned
-    toml.write_text(
-        planned.replace(
-            '    "hop-flip",\n]', '    "hop-flip",\n    "hop-roll",\n    "acrobatics",\n]'
-        )
-    )
+    _plan_also(run, ["hop-roll", "acrobatics"])
     acrobatics = report.build(run)["skills"]["acrobatics"]
     assert acrobatics["status"] == "not attempted: needs hop-flip or hop-roll"
+
+
+def _plan_also(run, skills: list[str]) -> None:
+    """Make ``run`` one that planned ``skills`` too, as if it stopped before them: its
+    run.toml lists them, and its id and its rows' are of that plan."""
+    doc = run_folder.read(run)
+    doc["skills"] = [*doc["skills"], *skills]
+    body = doc["morphology"]["digest"]
+    plan = doc.get("curriculum", [])
+    doc["run_id"] = run_folder.identity(
+        body, doc["seed"], doc["timestep"], doc["rounds"][0], doc["skills"], plan
+    )
+    (run / run_folder.RUN_TOML).write_text(tomli_w.dumps(doc))
+    for path in batch_files(run):  # the experiences: landings carry no run id
+        rows = pq.read_table(path)
+        ids = pa.array([doc["run_id"]] * len(rows))
+        pq.write_table(rows.set_column(rows.schema.get_field_index("run_id"), "run_id", ids), path)
 
 
 def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
