@@ -261,3 +261,22 @@ def test_a_skill_with_successes_but_no_model_is_reported_as_such(hop_flip_run, t
     assert hop["status"] == f"no model from its {hop['successes']} successes"
     assert flip["status"] == "no model yet"
     assert hop["range"] == {} and hop["reliability"] is None
+
+
+def test_a_hop_none_of_whose_gaits_settles_leaves_the_flip_recovering_by_the_rule(
+    tmp_path, monkeypatch
+):
+    """As on C5 (seed 1), whose firm-ground hops of 0.05-0.49 m/s have no gait that settles:
+    no R can be fitted, and the run goes on, every flip recovering by the rule."""
+    from acrocur import gaits
+
+    def no_gait(sim, hop, **kw):
+        raise gaits.NoGait("the hop model has no gait that settles within its verified range")
+
+    monkeypatch.setattr(gaits, "build", no_gait)
+    run = learn_small(tmp_path / "nogait", skills=["hop", "flip"], trials=480)
+    flips = [s for specs, _ in read_batches(run).values() for s in specs if s.skill == "flip"]
+    assert len(flips) == 240
+    assert all("recovery-flip" not in dict(s.context) for s in flips)
+    assert run_models.fitted_recovery_path(run, "flip") is None
+    assert not (run / "models" / "gaits.json").exists()
