@@ -187,8 +187,7 @@ def append_apart(
         timestep=doc["timestep"],
     )
     with RunLock(run_dir):
-        folder = Path(run_dir) / EXPERIENCES / f"skill={skill}"
-        n = len(list(folder.glob("batch-*.parquet"))) if folder.is_dir() else 0
+        n = sum(p.parent.name == f"skill={skill}" for p in batch_files(run_dir))
         trial_id = first_id + n
         spec = dataclasses.replace(spec, trial_id=trial_id, batch=first_batch + n)
         outcome = dataclasses.replace(outcome, trial_id=trial_id)

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from acrocur import gaits, run_folder, skill_model
 from acrocur import replay as replay_mod
-from acrocur import run_folder, skill_model
 from acrocur.action import Action
 from acrocur.experience_log import PERFORM, append_apart, model_text
 from acrocur.replay import Motion
@@ -137,9 +137,7 @@ def run_skills(run_dir: Path, skills: set[str], *, missing_ok: bool = False) -> 
         try:
             library = gait_library(run_dir, morph, doc["timestep"], hop)
             context.append((GAITS, model_text(library.to_dict())))
-        except skill_model.ModelError:
-            raise  # a models/gaits.json that holds none is named, not taken for the case below
-        except ValueError:
+        except gaits.NoGait:
             pass  # no hop gait settles: the hops are the hop model's actions
     for name in sorted(set(models) - {"hop"}):
         path = fitted_recovery_path(run_dir, name)
