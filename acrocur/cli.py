@@ -28,10 +28,11 @@ from acrocur import terrain as terrain_mod
 from acrocur.action import ActionError
 from acrocur.atomic_file import WriteError
 from acrocur.curriculum import CurriculumError
+from acrocur.documents import INT64_MAX
 from acrocur.log_files import LogFileError
 from acrocur.morphology import MorphologyError
 from acrocur.progress import Progress
-from acrocur.run_folder import INT64_MAX, TIMESTEP_RANGE, RunError
+from acrocur.run_folder import TIMESTEP_RANGE, RunError
 from acrocur.runner import RunnerError
 from acrocur.skill_model import ModelError
 from acrocur.skills import TRIAL_KINDS, UnknownSkill

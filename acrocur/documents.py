@@ -54,6 +54,15 @@ def _clause(e: Exception) -> str:
     return str(e).split(":")[0].split(";")[0]
 
 
+# TOML's and Parquet's integers: a seed, a budget or a trial id above it cannot be written.
+INT64_MAX = 2**63 - 1
+
+
+def whole(value: Any) -> bool:
+    """Whether ``value`` is a whole number as TOML and JSON give one (an int, not a bool)."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 def bounded(value: Any, most: float = sys.float_info.max) -> float | None:
     """``value`` as a float where it is a number (not a bool) within ±``most`` (finite); else
     None, as for NaN, ±inf and an integer too large for a float. (Compared before the
@@ -66,6 +75,6 @@ def bounded(value: Any, most: float = sys.float_info.max) -> float | None:
 
 def shown(value: Any) -> str:
     """``value`` as an error message quotes it: a 400-digit integer by its length."""
-    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**16:
+    if whole(value) and abs(value) >= 10**16:
         return f"an integer of {len(str(abs(value)))} digits"
     return repr(value)

@@ -29,6 +29,7 @@ from acrocur.curriculum import (
     plan_as_dicts,
     select,
 )
+from acrocur.documents import INT64_MAX
 from acrocur.experience_log import (
     ExperienceLog,
     check_files,
@@ -90,13 +91,13 @@ def plan_run(
         raise RunError(
             f"{run_dir} exists and is not a run folder (no run.toml); name a new or empty folder"
         )
-    if trials is not None and not 1 <= trials <= run_folder.INT64_MAX:
-        raise RunError(f"--trials must be in [1, {run_folder.INT64_MAX}], got {trials}")
+    if trials is not None and not 1 <= trials <= INT64_MAX:
+        raise RunError(f"--trials must be in [1, {INT64_MAX}], got {trials}")
     lo, hi = run_folder.TIMESTEP_RANGE
     if timestep is not None and not (lo <= timestep <= hi):
         raise RunError(f"--timestep must be in [{lo}, {hi}] s, got {timestep}")
-    if seed is not None and not (0 <= seed <= run_folder.INT64_MAX):
-        raise RunError(f"--seed must be in [0, {run_folder.INT64_MAX}], got {seed}")
+    if seed is not None and not (0 <= seed <= INT64_MAX):
+        raise RunError(f"--seed must be in [0, {INT64_MAX}], got {seed}")
     if existing is not None:
         plan = _stored_plan(run_dir, existing, curriculum)
         morph = (

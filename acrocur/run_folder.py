@@ -23,12 +23,11 @@ import tomli_w
 from acrocur import cpu_kernels, documents
 from acrocur import morphology as morphology_mod
 from acrocur.atomic_file import write_text
+from acrocur.documents import INT64_MAX, whole
 from acrocur.morphology import Morphology
 
 RUN_TOML = "run.toml"
 REQUIRED = ("run_id", "seed", "timestep", "trials", "skills", "morphology")
-# TOML's and Parquet's integers: a seed or a budget above it cannot be written.
-INT64_MAX = 2**63 - 1
 # s. Above, MuJoCo's contacts and the PD hip lose their accuracy; below, a trial of a few
 # seconds takes so many steps that a batch (what Ctrl-C waits for) runs for hours: at 1e-9 s a
 # run never reached its first batch's end.
@@ -202,15 +201,15 @@ def _check_fields(doc: dict[str, Any], path: Path) -> None:
 
     if not isinstance(doc["run_id"], str):
         raise bad("run_id", "a string")
-    if not _whole(doc["seed"]) or not 0 <= doc["seed"] <= INT64_MAX:
+    if not whole(doc["seed"]) or not 0 <= doc["seed"] <= INT64_MAX:
         raise bad("seed", f"a whole number in [0, {INT64_MAX}]")
     step = doc["timestep"]
     if not isinstance(step, float) or not TIMESTEP_RANGE[0] <= step <= TIMESTEP_RANGE[1]:
         raise bad("timestep", f"a time step in [{TIMESTEP_RANGE[0]}, {TIMESTEP_RANGE[1]}] s")
-    if not _whole(doc["trials"]) or doc["trials"] < 1:
+    if not whole(doc["trials"]) or doc["trials"] < 1:
         raise bad("trials", "a whole number of at least 1")
     rounds = doc.get("rounds", [doc["trials"]])
-    if not isinstance(rounds, list) or not rounds or not all(_whole(r) for r in rounds):
+    if not isinstance(rounds, list) or not rounds or not all(whole(r) for r in rounds):
         raise bad("rounds", "a list of whole numbers")
     if not isinstance(doc["skills"], list) or not all(isinstance(k, str) for k in doc["skills"]):
         raise bad("skills", "a list of skill names")
@@ -229,10 +228,6 @@ def _check_fields(doc: dict[str, Any], path: Path) -> None:
             f"budget, skills and curriculum; was it edited? Restore the values the run was "
             f"started with: its rows were made with them"
         )
-
-
-def _whole(x: Any) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool)
 
 
 def stored_rounds(doc: dict[str, Any]) -> tuple[int, ...]:

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from acrocur.documents import bounded, read_toml, shown
+from acrocur.documents import INT64_MAX, bounded, read_toml, shown, whole
 
 CLEAR_START = 2.0  # m of flat ground after the start before any feature
 PIT_DEPTH = 0.5  # m: the floor of the gaps, below the ground
@@ -195,8 +195,7 @@ def _drawn(doc: dict[str, Any], where: str) -> tuple[int | None, str | None]:
     """The seed and difficulty a drawn terrain's file keeps (None in a hand-made one's). The
     seed goes into the traversal's row, an int64."""
     seed, difficulty = doc.get("seed"), doc.get("difficulty")
-    whole = isinstance(seed, int) and not isinstance(seed, bool)
-    if seed is not None and not (whole and 0 <= seed < 2**63):
+    if seed is not None and not (whole(seed) and 0 <= seed <= INT64_MAX):
         raise TerrainError(f"{where}: seed must be a whole number in [0, 2^63), got {shown(seed)}")
     if difficulty is not None and not isinstance(difficulty, str):
         raise TerrainError(f"{where}: difficulty must be a string, got {shown(difficulty)}")
