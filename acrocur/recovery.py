@@ -37,10 +37,10 @@ import numpy as np
 from acrocur import gaits
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
+from acrocur.chain_model import ChainModel, ModelError
 from acrocur.gaits import GaitLibrary
 from acrocur.phases import cmaes
 from acrocur.physics import FigureState
-from acrocur.skill_model import ChainModel, ModelError
 
 RECOVERY_HOPS = 5  # hops after the skill's landing (spec §5)
 TRANSITIONS = 2  # fixed hops between a fast landing and the catch

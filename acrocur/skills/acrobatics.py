@@ -40,12 +40,18 @@ from acrocur.recovery import RECOVERY_HOPS, RecoveryModel
 from acrocur.simulator import Simulator
 from acrocur.skill_model import ChainModel, NearestModel
 from acrocur.skills.base import Skill, trial_outcome
+from acrocur.skills.flip import Flip
 from acrocur.skills.from_hop import PRE_HOPS
+from acrocur.skills.hop import Hop
+from acrocur.skills.hop_flip import HopFlip
+from acrocur.skills.hop_roll import HopRoll
 from acrocur.skills.sequence import Sequence, Stage
 from acrocur.trial import TrialOutcome, TrialSpec
 
 CHAIN_LENGTH = 5  # skills per chain (spec §9: random chains of 5 skills)
 CHAINED = ("flip", "hop-flip", "hop-roll")
+# What a chain link may be, by name: the skills a chain's links are measured as.
+_LINK_SKILLS = {cls.name: cls for cls in (Hop, Flip, HopFlip, HopRoll)}
 # Draws of a link whose pair with the link before was dropped (phases/chains.py), before the
 # last draw is kept anyway: a model left with one point would otherwise draw for ever.
 REDRAWS = 20
@@ -291,9 +297,7 @@ class Acrobatics(Skill):
 
 
 def _tolerance(skill: str) -> dict[str, float]:
-    from acrocur.skills import skill_class  # the registry imports this module
-
-    return skill_class(skill).tolerance
+    return _LINK_SKILLS[skill].tolerance
 
 
 class _NearestAnchor:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from acrocur.action import Action, Piece
 from acrocur.action_space import ActionSpace
-from acrocur.skills import sequence
 from acrocur.skills.from_hop import FromHop
+from acrocur.skills.sequence import stood
 from acrocur.trial import TrialOutcome
 
 
@@ -81,4 +81,4 @@ class HopRoll(FromHop):
         # the longest verified rolls reach 0.29 and 0.24 m further so (seeds 1 and 2); ranked
         # so, the flip and hop-flip lost more than they gained (docs/decisions.md, "Lean
         # failures ranked by their lean").
-        return sequence.stood(outcome)
+        return stood(outcome)
