@@ -13,10 +13,13 @@ SMALL_RUN = dict(morphology="C1", trials=240, skills=["hop"], seed=3, timestep=N
 
 
 def load_script(name: str):
-    """``scripts/NAME.py`` as a module (scripts/ is not a package)."""
+    """``scripts/NAME.py`` or ``scripts/probes/NAME.py`` as a module (neither is a package)."""
     import importlib.util
 
-    path = Path(__file__).resolve().parent.parent / "scripts" / f"{name}.py"
+    scripts = Path(__file__).resolve().parent.parent / "scripts"
+    path = scripts / f"{name}.py"
+    if not path.exists():
+        path = scripts / "probes" / f"{name}.py"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -126,7 +126,7 @@ def test_the_gallery_shows_a_hop_roll_with_no_verified_box(c1, hop_roll_run, tmp
 
 @pytest.mark.parametrize("skill", ["hop", "hop-roll"])
 def test_reliability_over_the_paper_ranges_judges_every_parameter(hop_roll_run, skill, capsys):
-    """scripts/query_reliability.py --paper asks inside the paper's ranges, whatever box the
+    """scripts/probes/query_reliability.py --paper asks inside the paper's ranges, whatever box the
     model verified, and a hop-roll's hop speed (the one it was run from) is judged too."""
     reliability = load_script("query_reliability")
     assert reliability.main([str(hop_roll_run), skill, "--n", "5", "--paper"]) == 0
@@ -215,7 +215,7 @@ def test_a_hop_roll_is_asked_for_its_speed_and_length_and_says_its_height(hop_ro
 
 
 def test_the_outcome_spread_runs_small_changes_of_logged_rolls_again(hop_roll_run, capsys):
-    """scripts/outcome_spread.py takes explore successes from the hop speeds asked, evenly by
+    """scripts/probes/outcome_spread.py takes explore successes from the hop speeds asked, evenly by
     trial id, and reads the spread of their changes' outcomes; a skill not done from a hop is
     refused by name."""
     spread = load_script("outcome_spread")

@@ -69,7 +69,7 @@ class FromHop(Skill):
         self, spec: TrialSpec, *, pre_hops: int = PRE_HOPS, recovery_hops: int = RECOVERY_HOPS
     ) -> Sequence:
         """The trial's stages; ``pre_hops`` and ``recovery_hops`` other than the spec's five
-        make the longer sequences a diagnostic asks for (``scripts/chain_probe.py``)."""
+        make the longer sequences a diagnostic asks for (``scripts/probes/chain_probe.py``)."""
         speed = spec.init["speed"]
         recovery = self.recovery_of(spec)
         skill = Stage(

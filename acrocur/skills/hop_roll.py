@@ -27,7 +27,7 @@ class HopRoll(FromHop):
     # A roll's height comes with its length (measured; why is not: perhaps the further ahead
     # the body is planted, the lower the leg's vault over it). On C1, 24 small changes (σ 0.01)
     # of each of 8 rolls at 1.4-1.6 m/s spread length and height along one line (correlation
-    # -0.94 to -1.00, the spread across it a tenth of that along it; scripts/outcome_spread.py),
+    # -0.94 to -1.00, the spread across it a tenth of that along it; scripts/probes/outcome_spread.py),
     # and every run's points lie on one curve, from 0.5 m at 1.45 m high to 1.6 m at 1.15 m: no
     # box of real width in both is ever covered. The paper's 0.5-2 m and 1.2-1.5 m are the two
     # ends of such a curve. So a request gives the hop speed and length.

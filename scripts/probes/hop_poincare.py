@@ -17,8 +17,8 @@ A diagnostic (docs/decisions.md, "Recovery"); the curriculum's gait library (acr
 is built from the same linearisation.
 
 Example:
-  .venv/bin/python scripts/hop_poincare.py runs/c1
-  .venv/bin/python scripts/hop_poincare.py runs/c1 --switch 1.0:0.5 --switch 1.5:1.0
+  .venv/bin/python scripts/probes/hop_poincare.py runs/c1
+  .venv/bin/python scripts/probes/hop_poincare.py runs/c1 --switch 1.0:0.5 --switch 1.5:1.0
 """
 
 from __future__ import annotations

@@ -24,9 +24,9 @@ small change of its start (docs/decisions.md, "Acrobatics"). This measures the t
   point still works. A chain's later skill starts 0.01-0.1 scales off.
 
 Example:
-  .venv/bin/python scripts/chain_probe.py runs/c1 --skill hop-flip --points 40 --later 4
-  .venv/bin/python scripts/chain_probe.py runs/c1 --skill hop-roll --jitter 0.01,0.1 --json
-  .venv/bin/python scripts/chain_probe.py runs/c1 --gaits-only --json
+  .venv/bin/python scripts/probes/chain_probe.py runs/c1 --skill hop-flip --points 40 --later 4
+  .venv/bin/python scripts/probes/chain_probe.py runs/c1 --skill hop-roll --jitter 0.01,0.1 --json
+  .venv/bin/python scripts/probes/chain_probe.py runs/c1 --gaits-only --json
 """
 
 from __future__ import annotations

@@ -13,8 +13,8 @@ one parameter follows from the other (on C1 a hop-roll's height from its length;
 spread is wider, docs/decisions.md, "A hop-roll's height follows its length").
 
 Example:
-  .venv/bin/python scripts/outcome_spread.py runs/c1 hop-roll --speed 1.3 1.6
-  .venv/bin/python scripts/outcome_spread.py runs/c1 hop-flip --speed 0.8 1.0 --json
+  .venv/bin/python scripts/probes/outcome_spread.py runs/c1 hop-roll --speed 1.3 1.6
+  .venv/bin/python scripts/probes/outcome_spread.py runs/c1 hop-flip --speed 0.8 1.0 --json
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ steps it stepped in vain (past an event, then taken back). Ratios within one run
 compare: the machine is noisy.
 
 Example:
-  .venv/bin/python scripts/bench_steppers.py --trials 64 --rounds 3
+  .venv/bin/python scripts/probes/bench_steppers.py --trials 64 --rounds 3
 """
 
 from __future__ import annotations

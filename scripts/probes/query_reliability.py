@@ -16,10 +16,10 @@ from a hop, at which hop speeds (`by_speed`, bands of 0.2 m/s). Each request and
 is listed under `results`.
 
 Example:
-  .venv/bin/python scripts/query_reliability.py runs/c1 hop --n 50 --seed 1234
-  .venv/bin/python scripts/query_reliability.py runs/c1 hop-roll --n 40
-  .venv/bin/python scripts/query_reliability.py runs/c1 hop-flip --n 100 --paper
-  .venv/bin/python scripts/query_reliability.py runs/c1 acrobatics --n 20
+  .venv/bin/python scripts/probes/query_reliability.py runs/c1 hop --n 50 --seed 1234
+  .venv/bin/python scripts/probes/query_reliability.py runs/c1 hop-roll --n 40
+  .venv/bin/python scripts/probes/query_reliability.py runs/c1 hop-flip --n 100 --paper
+  .venv/bin/python scripts/probes/query_reliability.py runs/c1 acrobatics --n 20
 """
 
 from __future__ import annotations

@@ -1,0 +1,41 @@
+"""The scripts a user runs, and the probes kept beside them: each answers ``--help`` with an
+example, every probe has its line in scripts/probes/README.md, and replay_check replays a run."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+TOOLS = sorted(SCRIPTS.glob("*.py"))
+PROBES = sorted((SCRIPTS / "probes").glob("*.py"))
+
+
+def _run(script: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(script), *args], capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.parametrize("script", TOOLS + PROBES, ids=lambda p: p.relative_to(SCRIPTS).as_posix())
+def test_every_script_answers_help_with_an_example(script):
+    done = _run(script, "--help")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("usage: ")
+    assert "Example" in done.stdout
+
+
+def test_every_probe_has_its_line_in_the_probes_readme():
+    readme = (SCRIPTS / "probes" / "README.md").read_text()
+    assert PROBES
+    for probe in PROBES:
+        assert f"`{probe.name}`" in readme, probe.name
+
+
+def test_replay_check_replays_a_learned_run_bit_for_bit(learned_run):
+    done = _run(SCRIPTS / "replay_check.py", str(learned_run), "--n", "12")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"12/12 trials of {learned_run} replay bit for bit" in done.stdout
