@@ -24,17 +24,12 @@ class HopRoll(FromHop):
     # its explore it fits one on its own landings (docs/decisions.md, "Hop-roll fits its own R").
     refits_recovery_at = 0.25
     body_contact = True
-    # A roll's height comes with its length (measured; why is not: perhaps the further ahead
-    # the body is planted, the lower the leg's vault over it). On C1, 24 small changes (σ 0.01)
-    # of each of 8 rolls at 1.4-1.6 m/s spread length and height along one line (correlation
-    # -0.94 to -1.00, the spread across it a tenth of that along it; scripts/probes/outcome_spread.py),
-    # and every run's points lie on one curve, from 0.5 m at 1.45 m high to 1.6 m at 1.15 m: no
-    # box of real width in both is ever covered. The paper's 0.5-2 m and 1.2-1.5 m are the two
-    # ends of such a curve. So a request gives the hop speed and length.
+    # A roll's height follows from its length: small changes of a roll's action move the two
+    # along one line (scripts/probes/outcome_spread.py; docs/decisions.md). So a request gives
+    # the hop speed and the length, and the report gives the heights reached.
     follows = ("height",)
     length_from_start = True
-    # Lengths to 6 m: C5's rolls (the short foot's, from hops of at most 0.74 m/s) land 3.3-5.4 m
-    # on (seed 5), C1's within 1.6 m.
+    # Lengths to 6 m: a short-footed body's rolls land far further on than C1's.
     explore_grid = {
         "speed": (0.0, 3.0, 0.1),
         "length": (0.0, 6.0, 0.1),
