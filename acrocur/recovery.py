@@ -52,7 +52,7 @@ RAMP_DWELL = 2  # hops at each gait of a ramp
 # fixed one for good). One gait of the library to the next is 1-6 LQR scales on C1, and a
 # landing that far off the gait held may never come back (docs/decisions.md, "Recovery").
 # Measured on C1, the acrobatics learned again on copies of seeds 1 / 2 / 3 (docs/decisions.md,
-# "A faster ramp, not kept"): 0.05 m/s a hop, 90 / 93 / 100 % of the chains' second half
+# "The chain ramp's rate"): 0.05 m/s a hop, 90 / 93 / 100 % of the chains' second half
 # succeed; 0.1, 97 / 99 / 0 %; 0.2, 0 / 99 % (seed 3 not run).
 RAMP_RATE = 0.05  # m/s a hop
 SETTLED = 1.0  # LQR scales
@@ -268,8 +268,7 @@ def fit(
     if train and len(candidates) > 1:
         # Each start scored once on the training landings: an earlier R is a start only where
         # it stands them better (one fitted over 5 hops may not over 20), and the best start is
-        # kept if no candidate of the search beats it (docs/decisions.md, "Hop-roll fits its
-        # own R").
+        # kept if no candidate of the search beats it (docs/decisions.md, "The fit").
         scores = runner.map(_score, [(model_of(x).to_dict(), train) for x in candidates])
         k = int(np.argmax(scores))  # ties: the earliest
         best = (-scores[k], candidates[k])
