@@ -20,15 +20,9 @@ from acrocur import morphology as morphology_mod
 from acrocur import replay as replay_mod
 from acrocur import robust, run_folder, skill_model
 from acrocur.action import Action
-from acrocur.curriculum import (
-    DEFAULT_PLAN,
-    Curriculum,
-    generalize_phase,
-    load_plan,
-    parse_plan,
-    plan_as_dicts,
-    select,
-)
+from acrocur.candidates import generalize_phase
+from acrocur.curriculum import Curriculum
+from acrocur.curriculum_plan import DEFAULT_PLAN, load_plan, parse_plan, plan_as_dicts, select
 from acrocur.documents import INT64_MAX
 from acrocur.experience_log import (
     ExperienceLog,

@@ -48,7 +48,7 @@ class RunConfig:
     # the budget as it grew, cumulative: (20000,), or (20000, 30000) after a resume raised it;
     # empty: (trials,)
     rounds: tuple[int, ...] = ()
-    # the curriculum's [[skill]] tables the run follows (curriculum.plan_as_dicts)
+    # the curriculum's [[skill]] tables the run follows (curriculum_plan.plan_as_dicts)
     plan: tuple[dict[str, Any], ...] = ()
     # a resumed run's id as its run.toml gives it (one from before the id covered the budget,
     # the skills and the plan keeps its own); None: a new run's, from what defines its rows

@@ -16,7 +16,7 @@ from conftest import SMALL_RUN, load_script
 
 from acrocur import learning, morphology, run_folder
 from acrocur.cli import cli
-from acrocur.curriculum import DEFAULT_PLAN
+from acrocur.curriculum_plan import DEFAULT_PLAN
 
 NOT_UTF8 = b'name = "C\xff1"\n'  # Latin-1 bytes, as a text editor on another system may save
 HUGE = "1" + "0" * 399  # a 400-digit integer: TOML reads it, no float holds it

@@ -9,7 +9,7 @@ import math
 import pytest
 from conftest import full_turns_before, learn_small
 
-from acrocur import curriculum, replay, run_models, skill_model
+from acrocur import curriculum_plan, replay, run_models, skill_model
 from acrocur.experience_log import CONTEXTS, connect, model_text, read_batches
 from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.physics import folded
@@ -188,16 +188,16 @@ def test_the_flip_has_a_model_and_a_report_entry(hop_flip_run):
 def test_a_curriculum_whose_flip_does_not_use_hop_is_refused(tmp_path):
     plan = tmp_path / "c.toml"
     plan.write_text('[[skill]]\nname = "hop"\nshare = 1\n[[skill]]\nname = "flip"\nshare = 1\n')
-    with pytest.raises(curriculum.CurriculumError, match="flip needs hop"):
-        curriculum.load_plan(plan)
+    with pytest.raises(curriculum_plan.CurriculumError, match="flip needs hop"):
+        curriculum_plan.load_plan(plan)
     plan.write_text('[[skill]]\nname = "flip"\nuses = ["hop"]\nshare = 1\n')
-    with pytest.raises(curriculum.CurriculumError, match="not learned before it"):
-        curriculum.load_plan(plan)
+    with pytest.raises(curriculum_plan.CurriculumError, match="not learned before it"):
+        curriculum_plan.load_plan(plan)
 
 
 def test_learning_flip_without_hop_in_the_run_is_refused():
-    with pytest.raises(curriculum.CurriculumError, match="--skills hop,flip"):
-        curriculum.select(curriculum.load_plan(), ["flip"])
+    with pytest.raises(curriculum_plan.CurriculumError, match="--skills hop,flip"):
+        curriculum_plan.select(curriculum_plan.load_plan(), ["flip"])
 
 
 def test_a_flip_whose_hop_has_no_verified_range_is_not_attempted_and_the_report_says_so(tmp_path):

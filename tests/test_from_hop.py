@@ -17,7 +17,7 @@ from conftest import learn_small, load_script
 
 from acrocur import learning, report, run_folder, skill_model
 from acrocur.action import Action, Piece
-from acrocur.curriculum import DEFAULT_PLAN, load_plan, split_budget
+from acrocur.curriculum_plan import DEFAULT_PLAN, load_plan, split_budget
 from acrocur.experience_log import batch_files, fetch, read_trial
 from acrocur.model import DEFAULT_TIMESTEP
 from acrocur.phases.generalize_nearest import (

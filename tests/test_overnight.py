@@ -352,7 +352,7 @@ def test_a_diverging_trial_is_a_failed_trial_and_the_run_goes_on(c1):
 def test_a_resume_follows_the_curriculum_the_run_was_started_with(runner, learned_run, tmp_path):
     import tomllib
 
-    from acrocur.curriculum import DEFAULT_PLAN, load_plan, plan_as_dicts
+    from acrocur.curriculum_plan import DEFAULT_PLAN, load_plan, plan_as_dicts
 
     run = tmp_path / "run"
     shutil.copytree(learned_run, run)
