@@ -1,22 +1,14 @@
 """Throughput on this machine: acrocur's trials against MuJoCo's own stepping of the same physics.
 
-A fixed set of real trials per skill (the skill's seed action and mutations of it: hops,
-stumbles and falls, as the explore phase sees them) is measured three ways:
+A fixed set of real trials per skill (the seed action and mutations of it: hops, stumbles and
+falls, as the explore phase sees them) is measured three ways, each the median of ``ROUNDS``:
 
-1. **Trials against raw stepping, trial by trial.** Every worker process (one per core, all
-   busy at once) runs a real trial, then the very same physics raw: the trial's recorded
-   control changes replayed as bare ``mj_step(m, d, nstep=k)`` calls from the same start,
-   nothing else (no events, no logging). Pairing each trial with its own raw replay, in the
-   same process a moment later, keeps the shared machine's noise (±10 % from one second to
-   the next) out of their ratio: physics steps per second inside real trials over raw steps
-   per second, with all workers.
-2. **One worker against all**, through the runner a run uses, in turns of ``BLOCK`` trials
-   (first on one worker, then on all): the speed-up, and the raw stepping's own speed-up on
-   these cores (``mj_step`` in one process, then in one per worker), for comparison.
-3. **Trials per second and the real-time factor** (simulated seconds per wall second) of the
-   runner with all workers.
-
-Each is measured in ``ROUNDS`` rounds; the figures are the rounds' medians.
+1. **Trials against raw stepping**: every worker (one per core) runs a trial, then replays its
+   recorded control changes as bare ``mj_step`` calls from the same start; pairing the two in one
+   process keeps the shared machine's noise out of their ratio of physics steps per second.
+2. **One worker against all**, in turns of ``BLOCK`` trials: the runner's speed-up, beside raw
+   stepping's own speed-up on these cores.
+3. **Trials per second and the real-time factor** (simulated s per wall s), all workers.
 """
 
 from __future__ import annotations

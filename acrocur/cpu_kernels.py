@@ -1,19 +1,15 @@
 """The CPU kernels that shape a trial's numbers, pinned so that a seed gives one run on any
 x86-64 CPU with AVX2.
 
-Two libraries choose their kernels for the CPU they load on: OpenBLAS (numpy's and scipy's,
-built for every CPU) and numpy's own loops (its SIMD dispatch). Kernels for wider vectors add
-in another order, and numpy's AVX-512 loops compute ``log1p`` or ``arctan2`` otherwise, so
-CMA-ES's steps and the gaits' LQR differ in their last bits, and a trial is chaotic in those
-bits. On an AVX-512 machine, with the kernels each library chose, seed 1's flip (``--skills
-hop,flip --trials 4000``) verified 0.61–2.53 m, and with the kernels pinned 1.24–2.95 m, as on
-the AVX2 machines that made the runs in README.md (docs/decisions.md, "Reproducible across
-machines").
+OpenBLAS (numpy's and scipy's) and numpy's own SIMD loops choose kernels for the CPU they load
+on. Wider vectors add in another order, and numpy's AVX-512 loops compute ``log1p`` or
+``arctan2`` otherwise, so CMA-ES's steps and the gaits' LQR differ in their last bits, and a
+trial is chaotic in those bits (docs/decisions.md).
 
 This module imports nothing that loads numpy: ``acrocur/__init__.py`` calls :func:`pin` before
-numpy is first imported, and both libraries read their variable once, when they load. The
-pool's workers are forked from the main process; Ray's get the variables from the job's
-environment (``runner.RayRunner``).
+numpy is first imported, and both libraries read their variable once, when they load. The pool's
+workers are forked from the main process; Ray's get the variables from the job's environment
+(``runner.RayRunner``).
 """
 
 from __future__ import annotations

@@ -5,12 +5,10 @@ Layout (hive-partitioned by skill, append-only, one file per batch)::
     RUN/experiences/skill=hop/batch-000003.parquet    one row per trial
     RUN/landings/skill=hop/batch-000003.parquet       one row per landing of those trials
 
-Each file is written to a hidden temporary name in the same folder and then renamed, so a
-reader sees a file whole or not at all. The experiences file of a batch is written last: it is
-the batch's commit point, and a landings file without it is a leftover of a killed run.
-Any Parquet reader reads the folders as they are (``read_parquet('RUN/experiences/**/*.parquet')``).
-Before the run's own code reads them, :mod:`acrocur.log_files` checks that every file there is
-one of the run's batches, so a foreign or truncated file is named, never read as trials.
+Each file is written aside and renamed, so a reader sees it whole or not at all; a batch's
+experiences file is written last, its commit point. Any Parquet reader reads the folders as they
+are; the run's own code first has :mod:`acrocur.log_files` check that every file there is one of
+the run's batches, so a foreign or truncated file is named, never read as trials.
 """
 
 from __future__ import annotations
@@ -222,8 +220,8 @@ def landing_table(outcomes: Sequence[TrialOutcome]) -> pa.Table:
     return pa.Table.from_pylist(rows, schema=LANDING_SCHEMA)
 
 
-# A batch's trials share a context of models as JSON text, hundreds of kB; hashing it for each
-# row and each file check was a third of the main process's time while the workers waited.
+# A batch's trials share a context of models as JSON text, hundreds of kB: hashed once, not for
+# each row and each file check, so the main process does not keep the workers waiting.
 @functools.lru_cache(maxsize=16)
 def context_digest(context: tuple[tuple[str, str], ...]) -> str | None:
     """A short digest of a trial's context, None for none."""

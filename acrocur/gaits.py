@@ -1,24 +1,15 @@
 """Hop gaits as fixed points of the one-hop map, each with a feedback gain (LQR).
 
-A hop gait at speed v repeats one landing state e* with one action p*: hopped from e* with p*,
-the figure lands in e* again and has moved at v. Near it the one-hop map, landing state to
-next landing state, is linear:
+A hop gait at speed v repeats one landing state e* with one action p*. Near it the one-hop map
+(landing state to next landing state) is linear, e' − e* ≈ A (e − e*) + B (p − p*), with e the
+landing state (leg pitch folded to ±π, hip angle, forward and vertical speed, pitch and hip
+rates; rad, m/s, rad/s) and p the hop action's 8 parameters (s, rad, log N·m/rad). The discrete
+LQR gain K of (A, B) gives the hop that pulls a landing back: p = p* − K (e − e*).
 
-    e' − e* ≈ A (e − e*) + B (p − p*)
-
-with e the landing state (leg pitch folded to ±π, hip angle, forward and vertical speed, pitch
-and hip rates; rad, m/s, rad/s) and p the hop action's 8 parameters (the two timed pieces'
-durations, every piece's target angle and log-stiffness; s, rad, log N·m/rad). The discrete LQR
-gain K of (A, B) gives the hop that pulls a landing back toward the gait: p = p* − K (e − e*).
-
-The library has one gait every ``GRID`` m/s: the hop model's own gaits over its verified
-range (hopped from rest until they settle, or solved for near where they got to), gaps
-between them continued from a neighbour, and faster ones found by continuation from the
-fastest of those (a fixed point solved at v + GRID from the one at v, the step halved where
-that fails) up to ``FAST_TOP``: a flip lands at 2.5–3 m/s, faster than any hop the hop skill
-learns. Measured on C1 (seed 1):
-the learned gaits' largest |eigenvalue| is 0.50–0.87 open loop, the fast ones' below 1 with
-the LQR; ``docs/decisions.md``, "Recovery", has the numbers.
+The library has one gait every ``GRID`` m/s: the hop model's own over its verified range
+(settled from rest, or solved near where they got to), gaps continued from a neighbour, and
+faster ones by continuation up to ``FAST_TOP``, since a flip lands faster (2.5–3 m/s) than any
+hop the hop skill learns (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -41,9 +32,8 @@ GRID = 0.1  # m/s between the library's gaits
 MIN_STEP = GRID / 4  # m/s: the continuation's smallest step before it gives up
 FAST_TOP = 3.0  # m/s: the continuation stops here
 SETTLE_HOPS = 30  # hops from rest after which a learned gait's landing is its fixed point
-# Finite-difference steps. Not smaller: a landing falls on a whole physics step, so the map
-# jumps by about 0.01 m/s and 0.01-0.1 rad/s when the landing moves by one, and steps half these
-# sizes made the eigenvalues swing by 0.1-0.5.
+# Finite-difference steps. Not smaller: a landing falls on a whole physics step, so the map jumps
+# (about 0.01 m/s, 0.01-0.1 rad/s) when the landing moves by one, and smaller steps see the jumps.
 STATE_STEP = np.array([0.01, 0.01, 0.02, 0.02, 0.06, 0.06])  # rad, rad, m/s, m/s, rad/s, rad/s
 PARAM_STEP = np.array([0.002, 0.01, 0.02, 0.002, 0.01, 0.02, 0.01, 0.02])  # s, rad, log N·m/rad
 STATE_SCALE = np.array([0.05, 0.05, 0.1, 0.1, 0.5, 0.5])  # LQR: the deviations weighed alike
@@ -130,9 +120,8 @@ class GaitLibrary:
     def step_toward(self, i: int, speed: float, step: float) -> int:
         """The gait at most ``step`` m/s from gait ``i`` toward ``speed``, or the next one that
         way where the library has a gap wider than ``step``; ``i`` once it is the gait nearest
-        ``speed``. (Nearest to ``v ± step`` alone, a ramp stayed at the near side of a gap:
-        seed 2's library on C1 has none between 1.2 and 1.7 m/s, and every ramp down from a
-        fast landing stopped at 1.7.)"""
+        ``speed``. (Nearest to ``v ± step`` alone, a ramp would stay at the near side of a
+        gap.)"""
         goal = self.index(speed)
         if goal == i:
             return i
@@ -169,8 +158,8 @@ class GaitLibrary:
     def landing_pose(self, sim: Simulator, speed: float) -> tuple[np.ndarray, np.ndarray]:
         """(qpos, qvel) of the landing of the gait at ``speed`` m/s: its pitch, hip and rates
         on the figure at rest, lowered or raised so the sole's lowest point is where it is at
-        rest. A skill from a hop starts here, as if it had been hopping at that speed (five
-        hops from rest at a fast gait's action reach about 0.5 m/s)."""
+        rest. A skill from a hop starts here, as if it had been hopping at that speed (hops from
+        rest at a fast gait's action do not reach it)."""
         return posed(sim, sole_ids(sim), *sim.rest_state(), self.at(speed)[0])
 
     def to_dict(self) -> dict[str, Any]:
@@ -306,10 +295,9 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
     """The gait library of a run's hop model (a ChainModel of speed), up to ``top`` m/s.
 
     Every ``GRID`` m/s of the hop model's verified range: its own gait where it settles to a
-    fixed point in ``SETTLE_HOPS`` hops, else the fixed point solved near where it got to (on
-    the firm ground most of C1's gaits are still drifting 0.02-0.05 after 30 hops); a speed
-    between two found whose gait falls or solves to none, continued from the nearer of them.
-    Faster ones by continuation from the fastest of those."""
+    fixed point in ``SETTLE_HOPS`` hops, else the fixed point solved near where it got to; a
+    speed between two found whose gait falls or solves to none, continued from the nearer of
+    them. Faster ones by continuation from the fastest of those."""
     finder = GaitFinder(sim, hop)
     lo, hi = hop.verified
     grid = [float(v) for v in np.round(np.arange(math.ceil(lo / GRID) * GRID, hi + 1e-9, GRID), 2)]
@@ -356,7 +344,7 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
             got = finder.solve(base, e, p, target)
         K = None if got is None else _gain(finder, base, *got)
         if K is None:
-            # a step too far: a smaller one (C1, seed 2: 1.8 -> 1.9 m/s fails, 1.85 solves)
+            # a step too far: a smaller one
             step /= 2
             if step < MIN_STEP - 1e-12:
                 break

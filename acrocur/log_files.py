@@ -1,13 +1,9 @@
 """Which files in a run folder's tables are the run's own batches, and which are not.
 
 A table (``RUN/experiences``, ``RUN/landings``) holds one file per batch,
-``skill=NAME/batch-NNNNNN.parquet``. Anything else found there is reported by path and never
-read as trials:
-
-- a file of another name, or a Parquet file of another layout (another tool's output);
-- a file whose Parquet footer cannot be read (truncated: copied half, or a disk that filled);
-- rows of another run (their ``run_id`` is not this run's);
-- two files of one batch number (a batch copied in from elsewhere).
+``skill=NAME/batch-NNNNNN.parquet``. Anything else is reported by path, never read as trials: a
+file of another name or Parquet layout, a file whose footer cannot be read (truncated), rows of
+another run (``run_id``), two files of one batch number (a batch copied in from elsewhere).
 
 Two kinds of file are a killed run's *leftovers*, harmless and removed when ``acrocur learn``
 starts (it holds the run's lock, so no writer is mid-write): a hidden temporary file

@@ -2,19 +2,14 @@
 
 The figure lives in the x–z plane (x forward, z up). The leg is the root body, free in the plane
 through two slides and a hinge about y; the body hangs on the hip hinge at the leg's top; the foot
-is fixed below the leg's lower end, or hinged there on a passive sprung ankle when the body file
-has an ``[ankle]`` section. Every geom collides with the ground and none with each other: the
-figure's geoms and the ground collide through explicit pairs only, so MuJoCo skips its broad
-phase: real trials run 5–9 % faster, and step for step bit for bit as they did.
+is fixed below the leg's lower end, or hinged there on a passive sprung ankle (``[ankle]``). The
+figure's geoms collide with the ground through explicit pairs only, none with each other, so
+MuJoCo skips its broad phase.
 
-The hip is driven by three actuators whose sum is the critically damped PD of spec §4, so the PD
-runs inside MuJoCo between the piece boundaries where the controls change:
-
-- ``hip_stiffness``: ctrl = kp  → force −kp·θ
-- ``hip_target``:    ctrl = kp·θd → force kp·θd
-- ``hip_damping``:   ctrl = kd  → force −kd·θ̇
-
-and the hip's ``actuatorfrcrange`` clips their sum to the torque limit, as a clip of τ would.
+The hip is driven by three actuators whose sum is the critically damped PD of spec §4, run inside
+MuJoCo between the piece boundaries: ``hip_stiffness`` (ctrl = kp, force −kp·θ), ``hip_target``
+(ctrl = kp·θd, force kp·θd) and ``hip_damping`` (ctrl = kd, force −kd·θ̇); the hip's
+``actuatorfrcrange`` clips their sum to the torque limit, as a clip of τ would.
 """
 
 from __future__ import annotations
@@ -57,7 +52,7 @@ def build_spec(
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     # Without the solver's warm start a step depends on (time, qpos, qvel, ctrl) alone, all of
     # which the sensor history keeps: the chunked stepper takes any past step's state from it
-    # instead of stepping again (simulator.py). It costs ~3 % more solver work per step.
+    # instead of stepping again (simulator.py), for a little more solver work per step.
     spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
     spec.compiler.degree = False
     spec.visual.global_.offwidth = 1280
@@ -84,8 +79,7 @@ def build_spec(
     leg_b.add_joint(name=ROOT_Z, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
     leg_b.add_joint(name=ROOT_ROT, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0])
     # The leg's capsule rests on the foot: its lower sphere is centred one radius above the
-    # ankle point, so a foot pressed into the ground keeps the leg clear of it (centred at the
-    # ankle point, the leg reached 10 mm above C1's sole, and firm landings touched it down).
+    # ankle point, so a foot pressed into the ground keeps the leg clear of it.
     _capsule(leg_b, LEG, (0, 0, leg.radius), (0, 0, leg.length), leg.radius, leg.mass, morph)
     leg_b.add_site(name=SITE_ANKLE, pos=[0, 0, 0], size=[leg.radius, 0, 0])
 
@@ -187,7 +181,7 @@ def _add_ground_pairs(spec: mujoco.MjSpec, morph: Morphology) -> None:
     """Each figure geom against the ground, with the parameters MuJoCo would mix for the two.
 
     Explicit pairs instead of contype/conaffinity bits: with no geom left for it, MuJoCo's broad
-    phase (a sort and a filter of every geom pair, 0.3 µs of a 4.5 µs step here) does not run."""
+    phase (a sort and a filter of every geom pair) does not run."""
     for geom in FIGURE_GEOMS:
         _pair(spec, GROUND, geom, morph)
 
@@ -213,11 +207,9 @@ def _add_terrain(spec: mujoco.MjSpec, morph: Morphology, terrain: Terrain) -> No
 
     The ground stays the plane every skill was learned on. A gap is a dark pit ``PIT_DEPTH``
     deep in pictures, and the traversal fails a landing with any of its foot over one
-    (``traverse.py``). Carved out of the ground (boxes with the gaps between), a terrain's
-    ground would differ from the one its jumps were rehearsed on by where its boxes end, and
-    the cruise hops with it: on C1 by 4e-4 in the state after 47 hops, enough for a hop-flip
-    that succeeded from the rehearsed take-off to fall from the traversal's (docs/decisions.md,
-    "Terrain traversal")."""
+    (``traverse.py``). Not carved out of the ground: a ground of boxes would differ where they
+    end from the one the jumps were rehearsed on, and the traversal's hops with it
+    (docs/decisions.md)."""
     f = morph.contact.friction
     for i, g in enumerate(terrain.gaps):
         spec.worldbody.add_geom(

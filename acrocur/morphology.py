@@ -18,9 +18,9 @@ from typing import Any
 
 from acrocur.documents import bounded, read_toml, shown
 
-# s: the ground contacts' time constant (MuJoCo's solref) where a body file gives none. With
-# MuJoCo's default of 0.02 s, C1 dropped upright at 4 m/s sank 28.5 mm into the ground and its
-# leg touched down; at 0.002 s, at most 2.2 mm up to 5 m/s (docs/morphologies.md, "The ground").
+# s: the ground contacts' time constant (MuJoCo's solref) where a body file gives none. Firm, as
+# the paper's ground: with MuJoCo's default of 0.02 s a fast landing sinks until the leg touches
+# down (docs/morphologies.md, "The ground").
 FIRM_GROUND = 0.002
 
 # The largest value of each kind a body file may give: far beyond any real acrobot (C1: 0.6 m,

@@ -1,20 +1,17 @@
 """A user's sequence of skills, one simulation from rest: ``acrocur perform RUN LINK ...``.
 
-A link is ``SKILL`` or ``SKILL:key=value,...``, with the keys the skill takes
-(:data:`~acrocur.skills.perform.LINK_PARAMS`)::
+A link is ``SKILL`` or ``SKILL:key=value,...``, the keys of
+:data:`~acrocur.skills.perform.LINK_PARAMS`::
 
     hop:speed=0.8                    5 hops at 0.8 m/s (hops=N for N of them)
     flip:length=2.0                  first only, or after a stand: a flip starts standing
-    hop-flip:speed=1.2,length=2.0    from a 1.2 m/s hop (height=H may be asked too, and is
-    hop-roll:speed=1.0,length=1.2    weighed, though it follows from the length)
+    hop-flip:speed=1.2,length=2.0    from a 1.2 m/s hop
+    hop-roll:speed=1.0,length=1.2    (either may ask height=H too, weighed as the others)
     stand:time=0.5                   first only: stand 0.5 s
 
-A parameter left out is the middle of the skill's verified range. Each skill answers its link
-from its model (a hop-flip's or hop-roll's approach is the nearest learned one, as ``query``'s);
-the trial itself is ``skills/perform.py``. A link is *on target* where each task parameter it
-asked for came within a tenth of the width of the skill's verified range (``TOLERANCE_SHARE``;
-the skill's tolerance, a tenth of the paper's range, where it has none). A bad link is refused
-(:class:`LinkError`, a usage error) before anything is simulated.
+A parameter left out is the middle of the skill's verified range; a link is *on target* where
+each task parameter it asked for came within ``TOLERANCE_SHARE`` of that range's width. The
+trial is ``skills/perform.py``; a bad link is refused (:class:`LinkError`) before it runs.
 """
 
 from __future__ import annotations

@@ -1,28 +1,18 @@
 """Hop recovery: after a flip (or a roll) lands, hop takes over (paper, section 3: R : s → αv).
 
-Two forms:
+Two forms. The **rule** (:func:`recovery_speed`), while the log holds no landing to learn from:
+the hop model's action at the speed nearest the landing's forward COM speed (m/s), so the first
+hop neither brakes nor pushes much. The **fitted recovery** (:class:`RecoveryModel`,
+:func:`fit`), from the log's landing states: before each skill after the flip, and a quarter into
+the flip's and hop-roll's explore. A flip lands at 2.5–3 m/s, hip bent far forward and still
+turning, far from any hop gait, so R is a short controller rather than one hop speed
+(docs/decisions.md):
 
-- the **rule** (:func:`recovery_speed`), used while the log holds no landing of a skill to learn
-  from (the flip's first trials): the hop model's action at the speed nearest the landing's own
-  forward COM speed, within its verified range, so the first hop neither brakes nor pushes much;
-- the **fitted recovery** (:class:`RecoveryModel`), learned from the landing states in the log
-  (:func:`fit`): before each skill after the flip from the successes' landings, and a quarter
-  into the flip's and the hop-roll's explore from their own full-turn landings. A flip lands
-  at 2.5–3 m/s with the hip bent far forward and the figure still turning, far from the landing
-  of any hop gait, and no one hop speed recovers most such landings (an R of that kind, the
-  best of 10 hop speeds by the landing's 5 nearest fitted states, recovered 12 of 150 flip
-  landings on C1 for five hops). So R is a short controller instead:
-
-  1. ``TRANSITIONS`` fixed transition hops, learned by CMA-ES over a sample of the log's
-     landing states to maximise the hops stood after them;
-  2. the **catch**: the gait of the library (``gaits.py``) whose fixed landing state is nearest
-     the landing after them, each hop corrected by its LQR gain, p = p* − K (e − e*);
-  3. the **ramp**: every ``RAMP_DWELL`` hops, the gait one ``RAMP_STEP`` nearer a target speed
-     (the next skill's hop speed in a chain; ``target`` otherwise). A chain's recovery
-     (:class:`SettlingRecovery`) instead moves ``RAMP_RATE`` a hop, and only from a landing on
-     the gait it holds, so the next skill starts from that gait's landing, as it was learned.
-
-  The model's speed R(s) is the speed of the gait caught.
+1. ``TRANSITIONS`` fixed transition hops, by CMA-ES over landings, to stand the most hops after;
+2. the **catch**: the library's gait (``gaits.py``) nearest the landing after them, each hop
+   corrected by its LQR gain, p = p* − K (e − e*); R(s) is its speed;
+3. the **ramp**: the gait one ``RAMP_STEP`` nearer a target speed every ``RAMP_DWELL`` hops; a
+   chain's (:class:`SettlingRecovery`) moves ``RAMP_RATE`` a hop, only from a landing on its gait.
 """
 
 from __future__ import annotations
@@ -49,11 +39,8 @@ RAMP_DWELL = 2  # hops at each gait of a ramp
 # A chain's ramp (SettlingRecovery) moves the gait it holds RAMP_RATE a hop, and only from a
 # landing on that gait: within SETTLED of its fixed landing, or where the landings have stopped
 # moving (within STILL of the one before; a gait's LQR may hold a landing a little off its
-# fixed one for good). One gait of the library to the next is 1-6 LQR scales on C1, and a
-# landing that far off the gait held may never come back (docs/decisions.md, "Recovery").
-# Measured on C1, the acrobatics learned again on copies of seeds 1 / 2 / 3 (docs/decisions.md,
-# "A faster ramp, not kept"): 0.05 m/s a hop, 90 / 93 / 100 % of the chains' second half
-# succeed; 0.1, 97 / 99 / 0 %; 0.2, 0 / 99 % (seed 3 not run).
+# fixed one for good). A landing a whole gait off the one held may never come back, so the
+# ramp is slow (docs/decisions.md).
 RAMP_RATE = 0.05  # m/s a hop
 SETTLED = 1.0  # LQR scales
 STILL = 0.1  # LQR scales
@@ -90,10 +77,8 @@ class RecoveryModel:
 
     def start(self, landing: FigureState, settling: bool = False) -> Recovering:
         """The controller of the hops after ``landing``; with ``settling``, the one whose ramp
-        waits for each gait (:class:`SettlingRecovery`, a chain's). (Every landing gets the
-        transition hops: on C1 a flip's or roll's landing lies 30-60 LQR scales from the
-        nearest gait's, and a catch at once stood 5 hops after 8 of 60 roll landings, the
-        transitions 14.)"""
+        waits for each gait (:class:`SettlingRecovery`, a chain's). Every landing gets the
+        transition hops first: a flip's or roll's landing lies far from any gait's."""
         kind = SettlingRecovery if settling else Recovering
         return kind(self, self.transitions, self.target)
 
@@ -268,8 +253,7 @@ def fit(
     if train and len(candidates) > 1:
         # Each start scored once on the training landings: an earlier R is a start only where
         # it stands them better (one fitted over 5 hops may not over 20), and the best start is
-        # kept if no candidate of the search beats it (docs/decisions.md, "Hop-roll fits its
-        # own R").
+        # kept if no candidate of the search beats it (docs/decisions.md).
         scores = runner.map(_score, [(model_of(x).to_dict(), train) for x in candidates])
         k = int(np.argmax(scores))  # ties: the earliest
         best = (-scores[k], candidates[k])

@@ -276,7 +276,7 @@ def video(
     path.parent.mkdir(parents=True, exist_ok=True)
     renderer = mujoco.Renderer(m, height=height, width=width)
     try:
-        # shadows and reflections cost 5× the frame time on a CPU and add little from the side
+        # shadows and reflections cost a CPU most of the frame time and add little from the side
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         with imageio.get_writer(

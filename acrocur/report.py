@@ -73,8 +73,8 @@ def build(run_dir: Path) -> dict[str, Any]:
             if not found:
                 status = no_success(entry["total"], outside)
             elif any(skills[later]["total"] for later in names[i + 1 :]):
-                # the run went on past it: its successes gave no model (C5's flip: the 2 it
-                # found came before its own R, and its model answers from those after)
+                # the run went on past it: its successes gave no model (they can all come
+                # before its own R, and its model answers from those after)
                 status = f"no model from its {entry['successes']} successes"
             else:
                 status = "no model yet"

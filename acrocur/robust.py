@@ -1,18 +1,16 @@
 """Robust reliability: a skill as a user meets it, from where a sequence leaves the figure.
 
 ``REQUESTS`` random requests inside the skill's verified range, each a perform
-(``skills/perform.py``) from rest that first hops at a random speed of hop's verified range
-for a random 5-9 hops (``PRE_HOPS``), or, before a flip, stands a random 0.3-1.0 s
-(``STAND_RANGE``). Acrobatics: random chains of ``CHAIN_LENGTH`` links, the first a flip, hop-flip
-or hop-roll and the rest hop-flips and hop-rolls, each skill's parameters uniform in its
-verified range. A request succeeds where the perform does and every link after the start comes
-on target (each task parameter within a tenth of its skill's verified range's width,
-``perform.TOLERANCE_SHARE``). Drawn from a generator seeded by the run's seed and the skill, so
-a run gives the same figure every time; each request is kept as the links ``acrocur perform``
-takes (floats written exactly), so any one can be performed again by hand, bit for bit.
+(``skills/perform.py``) from rest that first hops a random 5-9 hops (``PRE_HOPS``) at a random
+speed of hop's verified range or, before a flip, stands a random 0.3-1.0 s (``STAND_RANGE``).
+Acrobatics: random chains of ``CHAIN_LENGTH`` links, a flip, hop-flip or hop-roll and then
+hop-flips and hop-rolls. A request succeeds where the perform does and every link after the
+start comes on target (``perform.TOLERANCE_SHARE``). Seeded by the run's seed and the skill, and
+kept as ``acrocur perform`` links (floats written exactly), so any request can be performed again
+by hand, bit for bit.
 
-The skill's plain ``reliability`` is measured from the start it was learned in (the gait's
-fixed landing, or rest); this one from real starts.
+The plain ``reliability`` is measured from the start a skill was learned in (the gait's fixed
+landing, or rest); this one from real starts.
 """
 
 from __future__ import annotations

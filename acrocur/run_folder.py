@@ -29,8 +29,7 @@ from acrocur.morphology import Morphology
 RUN_TOML = "run.toml"
 REQUIRED = ("run_id", "seed", "timestep", "trials", "skills", "morphology")
 # s. Above, MuJoCo's contacts and the PD hip lose their accuracy; below, a trial of a few
-# seconds takes so many steps that a batch (what Ctrl-C waits for) runs for hours: at 1e-9 s a
-# run never reached its first batch's end.
+# seconds takes so many steps that a batch (what Ctrl-C waits for) runs for hours.
 TIMESTEP_RANGE = (1e-4, 0.01)
 
 
@@ -90,9 +89,8 @@ def _legacy_identity(digest: str, seed: int, timestep: float) -> str:
 
 
 # What shapes a trial's numbers: the simulator, and the numerics of the gaits' LQR and of CMA-ES,
-# down to the BLAS kernels they run on. A trial is chaotic in them (C1, seed 1, 4,000 hop and
-# flip trials: the flip verified 0.63-2.74 m under MuJoCo 4.0.1 and 1.24-2.95 m under 4.1.0,
-# the code and seed the same; 0.61-2.53 m on OpenBLAS's SkylakeX kernels, cpu_kernels.py).
+# down to the BLAS kernels they run on (cpu_kernels.py). A trial is chaotic in them: another
+# release or kernel gives another run from the same code and seed (docs/decisions.md).
 SHAPING = ("mujoco", "numpy", "scipy", "cma", "openblas", "numpy_simd")
 
 

@@ -1,19 +1,14 @@
 """Event-driven simulation: at every landing a controller emits the next motor action.
 
-Two steppers run the same event logic (:class:`Loop`): the plain reference, one ``mj_step`` at a
-time with events checked after each step, and the chunked one, which lets MuJoCo step in C
-between piece boundaries and reads what happened from the sensors' history; they give the same
-episode, bit for bit (``tests/test_simulator.py``). An *event* is one of
+Two steppers run the same event logic (:class:`Loop`) and give the same episode, bit for bit: the
+reference, one ``mj_step`` at a time, and the chunked one, MuJoCo stepping in C between piece
+boundaries (whole physics steps, ``round(duration / timestep)``), events read from the sensors'
+history. An *event* is one of
 
-- a **landing**: the foot touches the world after a flight of at least ``min_flight`` seconds
-  (shorter gaps are contact flicker of a rocking foot, not a hop);
+- a **landing**: the foot touches the world after ``min_flight`` s of flight (less: a rocking foot);
 - a **fall**: the leg touches the world, or the body does where the skill does not allow it;
-- **no landing**: ``max_stage_time`` seconds since the last action without a landing;
-- **divergence**: MuJoCo finds a NaN, infinite or huge value (at that step), or a speed beyond
-  ``MAX_SPEED`` at a check every ``HEALTH_EVERY`` steps.
-
-Piece durations become whole physics steps, ``round(duration / timestep)``, so a schedule is
-exactly reproducible and a faster stepper can run the PD in C from boundary to boundary.
+- **no landing**: ``max_stage_time`` s since the last action without a landing;
+- **divergence**: a NaN, infinite or huge value, or a speed beyond ``MAX_SPEED`` (m/s, rad/s).
 """
 
 from __future__ import annotations

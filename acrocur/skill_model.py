@@ -1,12 +1,10 @@
 """Skill models: the compact I × T → A mapping a skill's generalize phase fits.
 
-Two kinds: a :class:`ChainModel` along one task parameter (hop, flip), and a
-:class:`NearestModel` over several parameters, initial conditions included (hop-flip: speed,
-length, height). Both answer ``answer(request)`` with an action and say with ``covers(request)``
-whether the request lies in their verified range.
-
-A :class:`ChainModel` (in :mod:`acrocur.chain_model`) is a chain of anchors along its parameter;
-a :class:`NearestModel` answers with the stored success nearest the request.
+Two kinds: a :class:`ChainModel` (:mod:`acrocur.chain_model`), a chain of anchors along one task
+parameter (hop, flip), and a :class:`NearestModel`, the stored success nearest the request over
+several parameters, initial conditions included (hop-flip: speed, length, height). Both answer
+``answer(request)`` with an action and say with ``covers(request)`` whether the request lies in
+their verified range.
 
 A model is written as JSON in ``RUN/models/SKILL.json`` with its provenance: the ids of the
 anchor trials, the query that chose the candidates, and the verified range with the validation
@@ -49,10 +47,9 @@ class NearestModel:
     in a 15-dimensional action space, blending two of them mostly falls).
 
     It answers the initial conditions too (:meth:`approach`): the point's own, not the
-    request's. A hop-roll's outcome changes with the hop speed before it so sharply (measured on
-    C1: 0.005 m/s faster halves the successes) that only a learned approach reproduces the
-    learned motion; the speed then differs from the one asked by at most the distance to the
-    nearest point."""
+    request's. A hop-roll's outcome changes so sharply with the hop speed before it that only a
+    learned approach reproduces the learned motion; the speed then differs from the one asked by
+    at most the distance to the nearest point (docs/decisions.md)."""
 
     skill: str
     params: tuple[str, ...]  # initial-condition parameters first, then the task parameters

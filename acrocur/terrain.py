@@ -1,25 +1,13 @@
 """Terrain: flat ground with gaps (holes the figure must not land in) and obstacles (blocks it
 must clear), as data.
 
-A terrain file is TOML (``docs/terrain.md``)::
-
-    name = "a gap and a block"
-    length = 24.0          # m: the finish line's x; the figure starts hopping at x = 0
-
-    [[gap]]
-    start = 7.0            # m: x of its near edge
-    width = 1.2            # m
-
-    [[obstacle]]
-    start = 15.0           # m: x of its near face
-    width = 0.2            # m
-    height = 0.15          # m, above the ground
-
-Every field is required, unknown ones are refused, and a bad value names the file and the field.
-Features lie between ``CLEAR_START`` and the finish, and do not overlap. :func:`generate` draws
-a random terrain from a seed and a difficulty, sized to what a run's jumps reach (``Reach``).
-The scene is built by ``model.build_spec``: the ground is then solid blocks with the gaps
-between them, over a floor ``PIT_DEPTH`` below, and each obstacle a block on the ground.
+A terrain file is TOML (``docs/terrain.md``): the finish line's x (``length``, m; the figure
+starts hopping at x = 0), then ``[[gap]]`` tables (``start``, ``width``, m) and ``[[obstacle]]``
+tables (``start``, ``width``, ``height``, m). Unknown fields are refused, and a bad value names
+the file and the field. Features lie between ``CLEAR_START`` and the finish, and do not overlap.
+:func:`generate` draws a random terrain from a seed and a difficulty, sized to what a run's
+jumps reach (``Reach``). The scene is built by ``model.build_spec``: each obstacle a block on
+the ground, each gap drawn as a pit ``PIT_DEPTH`` deep in the plane the skills were learned on.
 """
 
 from __future__ import annotations
@@ -33,7 +21,7 @@ import numpy as np
 from acrocur.documents import INT64_MAX, bounded, read_toml, shown, whole
 
 CLEAR_START = 2.0  # m of flat ground after the start before any feature
-PIT_DEPTH = 0.5  # m: the floor of the gaps, below the ground
+PIT_DEPTH = 0.5  # m: how deep a gap's pit is drawn, below the ground
 # m: the bound of a terrain file's numbers, beyond any course (a traversal ends after
 # traverse.MAX_HOPS landings, some 300 m); there to refuse inf, 1e300 or a 400-digit integer
 MAX_DISTANCE = 10_000.0

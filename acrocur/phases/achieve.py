@@ -25,12 +25,8 @@ SIGMA0 = 0.08  # initial step size, in unit-cube coordinates
 POPSIZE = 16
 # Generations without a better score than the phase's best, after which CMA-ES restarts at that
 # best trial with the first step size. A search can settle on a plateau that many samples reach
-# while its best trial, in a narrow region, lies behind it: on the variant body of
-# ../shared/acceptance/bodies (seed 5) the hop-roll's 15th generation held a roll that fell
-# only in its fourth recovery hop (score -2.6), yet the mean went on to one that turns the
-# figure 1.8 rad (14.5), where cma's own stop tests (its stagnation test: ~390 generations in 13
-# dimensions) left it for the 4,800 trials that followed. Restarted so, its first success came
-# after 1,457 trials.
+# while its best trial, in a narrow region, lies behind it, and cma's own stop tests (its
+# stagnation test: hundreds of generations) would leave it there (docs/decisions.md).
 STALL = 20
 
 

@@ -2,35 +2,16 @@
 
 Two steps, each a phase name in the log:
 
-- ``qualify``: each candidate point of the chained skills (:meth:`Acrobatics.candidates`) is
-  run once as a chain does it: a hop-flip or hop-roll twice in a row, the second after its
-  own recovery and a ramp back to its speed, then a longer recovery
-  (:meth:`Acrobatics.qualifying_chain`). A skill's trial asks 5 recovery hops, and a chain
-  asks its skills to hop on to the next and to start again where they were learned. On C1
-  (seed 1) 10 of the 93 hop-flip points that answer its box qualify; chains drawn from all 93
-  never succeeded (0 of 2,000), from the 10, 66 % do (a one-link qualification, 12 points:
-  25 %). At most half the budget goes here (``QUALIFY_SHARE``), the candidates spread evenly
-  by trial id.
-- ``chains``: every further trial is a fresh random chain (:meth:`Acrobatics.sample_chain`,
-  fixed by the phase's seed and the batch) of qualified points only; a skill none of whose
-  points qualified is not chained, and where no hop-flip or hop-roll point qualified, chains
-  draw from every point. In the first half of the chains (``PRUNE_SHARE``) each failure is
-  charged to the link it fell at (:meth:`Acrobatics.charged_link`), and a point charged with
-  more than ``DROP_RATE`` of the chains it was in (once ``DROP_AFTER`` failures are) is drawn
-  no more. The second half draws from the points left, and the share of its chains that
-  succeed is the acrobatics model's reliability: what a chain drawn from the model's points
-  gives. A chain of 5 needs each link to hold about 98 % of the time, so a point is dropped
-  at 5 % charged, after 2 failures. A pair of points, one after the other, is charged and
-  dropped the same way, and chains draw the later link again where its pair was dropped: a
-  chain's first link starts where its point was learned, so its landing, and what follows it,
-  is the same every time, and on C1 (seed 1) one hop-flip point fell in all 20 chains that one
-  hop-roll point opened and it followed, and in 4 of its 701 other chains. On C1 the second
-  half's chains succeed 97 % / 92 % (seed 1 / seed 2), where at 20 % after 5 failures and
-  with no pairs 77 % / 60 % did (docs/decisions.md, "Chains that hold: drop at 5 %, after 2
-  failures, and pairs too").
+- ``qualify`` (at most ``QUALIFY_SHARE`` of the budget): each candidate point of the chained
+  skills is run once as a chain does it (:meth:`Acrobatics.qualifying_chain`), which asks more
+  than a skill's trial: to hop on to the next link, and to start again where it was learned.
+- ``chains``: random chains (:meth:`Acrobatics.sample_chain`) of the qualified points. In the
+  first ``PRUNE_SHARE`` each failure is charged to its link and to its pair with the link before
+  (:meth:`Acrobatics.charged_link`); a point or pair charged too often is drawn no more. The
+  share of the second half's chains that succeed is the acrobatics model's reliability.
 
 Nothing is searched or fitted: each chained skill answers from its own model (paper: "each
-skill returns actions that already lie on reliable manifolds").
+skill returns actions that already lie on reliable manifolds"). Why so: docs/decisions.md.
 """
 
 from __future__ import annotations
@@ -49,9 +30,10 @@ from acrocur.trial import TrialOutcome, TrialSpec
 BATCH = 64
 QUALIFY_SHARE = 0.5  # of the phase's budget, at most, for qualifying trials
 PRUNE_SHARE = 0.5  # of the chains, the first: failing points are dropped as they show
+# A chain of 5 links (spec §9) succeeds 90 % of the time only where each holds about 98 %.
 DROP_RATE = 0.05  # a point is dropped where more of the chains it was in fell at it
-# Failures charged to a point before its rate is trusted. Two: seed 2's hop-rolls spread over
-# 129 points, 10-20 chains each, and a point falling in 3 of 9 never reached 5 failures.
+# Failures charged to a point before its rate is trusted. Few: with a hundred points or more
+# chained, each is in only a few chains of the first half.
 DROP_AFTER = 2
 
 

@@ -1,40 +1,16 @@
 """Explore: vary successful actions to collect successes over a wide range of outcomes.
 
 A quality-diversity search in the style of CMA-ME. The skill's task-parameter space is cut into
-cells (``Skill.explore_grid``); each cell keeps its best success (``Skill.quality``), and every
-success of the phase is offered to it. Each batch is made of
+cells (``Skill.explore_grid``); each cell keeps its best success (``Skill.quality``). Each batch:
 
-- **frontier emitters**, one per dimension and direction whose edge of the grid is not reached
-  yet: a CMA-ES started at the elite on that frontier, maximising progress along its direction
-  over successes (failures ranked by how long they stood, ``Skill.stood``). An emitter that
-  has not moved the frontier for ``PATIENCE`` generations restarts from the frontier's elite,
-  so the search climbs outward step by step, a curriculum of targets. Where the skill has
-  ladders, one frontier emitter a batch, in turn (below);
-- **ladders**, one per initial-condition parameter and direction (a hop-flip's hop speed): an
-  achieve search at a target one rung beyond the reached range (``phases/ladder.py``), the
-  paper's "progressively higher velocities";
-- **fill emitters**, for a skill of several parameters (``phases/fill.py``): CMA-ES searches
-  for a success in an empty cell next to filled ones, so the successes tile the reached span
-  the nearest model verifies, not only its edges;
-- **mutations** of elites, half drawn from near the edges of the reached range and half from
-  anywhere in it, Gaussian in the unit cube with a step drawn from ``SIGMAS``: they widen the
-  range and fill it in with more, and steadier, successes. Where the skill has initial
-  conditions, a parent is drawn by its initial-condition cell first, then among that cell's
-  elites: the ladder leaves a few successes at each fast hop speed and the slow ones hold most
-  cells; drawn by cell alone, a C1 hop-flip explore ran 5,200 of its 6,800 trials from hops
-  under 0.2 m/s and 14 from hops of 1.3 m/s. The initial-condition cells are weighted by rank,
-  1 for the slowest reached, 2 for the next, and so on (:func:`by_rank`), and so are a fill
-  emitter's hop-speed bands: the rungs the ladder reached last get the most trials.
-
-**Why one frontier emitter a batch beside a ladder.** A hop-flip's four frontier emitters
-(length and height, both ways) took 48 of a batch's 80 trials, each started at the elite
-furthest along its direction over the whole archive, which is a slow hop's (there the lengths
-and heights spread widest), and left 8 trials for mutations and none for the fill emitters.
-Measured on C1, the hop-flip learned again on copies of both seeds' runs (docs/decisions.md,
-"Fast hop-flips"): with the ladder leaping sooner and the draws by rank, 4 emitters a batch
-verify no box on either seed; 1 a batch, 0.75–0.98 m/s, 1.53–2.21 m, 1.35–1.48 m (seed 1) and
-0.75–0.90 m/s, 2.02–2.83 m, 1.51–1.62 m (seed 2), where 4 a batch with the draws uniform had
-verified boxes at hops of 0.28–0.34 and 0.11–0.25 m/s.
+- **frontier emitters**, per dimension and direction with grid left: CMA-ES from the elite on
+  that frontier, maximising progress along it, restarted there after ``PATIENCE`` stalled
+  generations; beside ladders only ``EMITTERS_BESIDE_LADDERS`` a batch (docs/decisions.md);
+- **ladders**, per initial-condition parameter and direction (``phases/ladder.py``);
+- **fill emitters**, for a skill of several parameters (``phases/fill.py``);
+- **mutations** of elites, half from near the reached range's edges, Gaussian steps ``SIGMAS``
+  in the unit cube; a parent's initial-condition cell is drawn first, by rank (:func:`by_rank`),
+  so the fast hops the ladder reached last are not swamped by the slow ones.
 """
 
 from __future__ import annotations

@@ -2,19 +2,14 @@
 
 The frontier emitters push the reached range outward one parameter at a time and the ladder
 climbs the hop speed; neither asks for, say, a hop-flip 2 m long and 1.6 m high from a 1.2 m/s
-hop. The nearest model (``generalize_nearest.py``) verifies a box only where its successes lie
-within tolerance of every request in it, so its box grows only where successes tile the space.
-On C1 a run's hop-flips from hops over 0.45 m/s numbered 425, scattered in length and height,
-2 of them inside the paper's length × height, and the verified box stayed at slow hops.
+hop. The nearest model (``generalize_nearest.py``) verifies a box only where successes tile it.
 
-A :class:`FillEmitter` works on a coarse grid over all of the skill's parameters, cells
-``CELL`` tolerances wide (a success in a cell lies within a tolerance of its centre). Its
-target is an empty cell next to filled ones (:func:`holes`: most filled neighbours first, so
-holes inside the reached span close before its edge grows); it searches by CMA-ES, from the
-success nearest that cell with its initial conditions moved to the cell's, for a success in
-the cell, minimising the distance to the centre in tolerances (the largest over the
-parameters). A cell found, or not found in ``PATIENCE`` generations, it moves to the next; a
-cell not found is not tried again.
+A :class:`FillEmitter` works on a coarse grid over all of the skill's parameters, cells ``CELL``
+tolerances wide. Its target is an empty cell next to filled ones (:func:`holes`: most filled
+neighbours first, so holes inside the reached span close before its edge grows); it searches by
+CMA-ES, from the success nearest that cell with its initial conditions moved to the cell's,
+minimising the distance to the centre in tolerances. A cell found, or not found in ``PATIENCE``
+generations, it moves to the next; a cell not found is not tried again.
 """
 
 from __future__ import annotations
@@ -30,7 +25,7 @@ CELL = 2.0  # a fill cell's width, in tolerances of each parameter
 PATIENCE = 6  # generations of one search for a cell
 POPSIZE = 12
 # CMA-ES step in the genome's unit cube, wider than the frontier's (0.02 for hop-flip): a cell
-# away in hop speed is another motion. At 0.04 both C1 seeds verified slower boxes.
+# away in hop speed is another motion.
 SIGMA = 0.1
 
 

@@ -1,19 +1,15 @@
 """Generalize: fit a chain model T → A from the log, and validate it with new trials.
 
-1. **Choose.** The candidates are the skill's successes in the log (a DuckDB query). Their task
-   parameter is cut into bins of ``BIN`` width; over the widest run of non-empty bins (gaps
-   allowed while the nearest anchor would still be within tolerance), dynamic
-   programming picks one candidate per bin so that neighbours are close in the action cube (the
-   interpolation between them stays on the manifold of successes) and steady (low spread).
-2. **Repair** (rounds of ``ROUND`` trials): requests drawn uniformly over the chain's span are
-   simulated. A success whose achieved parameter falls between the two anchors it was blended
-   from becomes an anchor itself: it is an exact experience on the chain. A segment where a
-   blend failed (a fall, or outside tolerance) stops blending and returns its nearest anchor.
-3. **Verify** (the last ``VERIFY_SHARE`` of the budget, at least ``VERIFY_MIN`` trials): the
-   frozen model is queried at uniform random requests; the verified range is the widest interval
-   of requests in which at least ``RELIABILITY`` of them succeeded within tolerance (reaching to
-   an end anchor when it reaches the chain's end segment), and the reliability is the success
-   share of the requests inside it.
+1. **Choose.** The skill's successes in the log (DuckDB), binned ``BIN`` wide along the task
+   parameter; over the widest run of non-empty bins, dynamic programming picks one per bin so
+   that neighbours are close in the action cube (their blend stays on the manifold of
+   successes) and steady (low spread).
+2. **Repair** (rounds of ``ROUND`` trials) at uniform requests over the chain's span: a success
+   landing between the two anchors it was blended from becomes an anchor; a segment whose blend
+   failed returns its nearest anchor from then on.
+3. **Verify** (the last ``VERIFY_SHARE`` of the budget, at least ``VERIFY_MIN`` trials) the frozen
+   model at uniform random requests: the verified range is the widest interval in which at least
+   ``RELIABILITY`` succeeded within tolerance, the reliability that share.
 """
 
 from __future__ import annotations

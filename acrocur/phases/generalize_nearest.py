@@ -1,50 +1,17 @@
 """Generalize for a skill of several parameters (hop-flip, hop-roll): a nearest-success model.
 
-1. **Choose.** The candidates are the skill's successes in the log (a DuckDB query: initial
-   speed, length, height, spread). The parameter space is cut into cells of ``THIN`` × each
-   parameter's tolerance; each cell keeps its steadiest success (lowest spread). A request gets
-   the action of the success nearest it in the task parameters, among those whose initial
-   conditions are within tolerance of the request's, run from that success's own initial
-   conditions (:class:`~acrocur.skill_model.NearestModel`).
-2. **The box to verify**, from the points alone: of ``COVER_SAMPLES`` random requests over the
-   box the points span, those whose nearest point lies within tolerance in the initial
-   conditions and within ``BOX_TOLERANCE`` of the box's width in each task parameter are
-   covered; the best box (:func:`_best_box`: the most of the paper's ranges, then the widest,
-   in units of the paper's ranges, its edges at quantiles of the requests covered within
-   tolerance) in which at least ``COVERAGE`` of them are covered is the one the validation
-   trials ask in; where no box is that well covered, the next share of ``COVERAGES`` that
-   gives one. Before, edges were cut at quantiles of all the requests, and successes dense in
-   a small part of a wide span (hop-roll on C1 with a 600 N·m hip: a few far outliers) fell
-   inside one cut: no box qualified, all 900 trials were asked over the whole span, 120
-   succeeded, and nothing was verified.
-3. **Densify** (the first ``DENSIFY_SHARE`` of the phase's budget), in the best box the
-   points cover ``DENSIFY_COVERAGE`` of (not ``COVERAGE``: its holes are what these trials are
-   for): a request drawn in the box that no point covers within ``BOX_TOLERANCE`` of its width
-   gets a small variation of its nearest point's action, from that point's initial
-   conditions; a success in an empty cell becomes a point. The box to validate is then chosen
-   as in 2. over the points the model has, inside the box densified. A validation trial
-   replays a stored success exactly, so it adds no point; the spec's bar of a tenth of the
-   box's width needs points about as dense as that everywhere in it. Measured on C1 (seed 1's
-   whole-curriculum log, 1,200 hop-flip trials by hand, one phase seed): densifying the box
-   fully covered, the model gained 81 points and verified 0.20–0.35 m/s, 0.96–2.32 m and
-   1.32–1.59 m at 91 %, against 0.20–0.24 m/s, 1.22–2.02 m and 1.35–1.46 m with the whole
-   budget validating; densifying the box three quarters covered, see docs/decisions.md.
-4. **Validate** (the rest of the budget; the paper spends none here, see docs/decisions.md):
-   uniform random requests inside that box. The verified box is the best inside it in which at
-   least ``RELIABILITY`` of them succeeded within ``BOX_TOLERANCE`` of its own width in each
-   task parameter (spec §9: "within 10 % of that range's width of the request"), and the
-   reliability is that share of the requests in it. The points alone must bear it out too: of
-   ``COVER_SAMPLES`` random requests in that box, ``RELIABILITY`` at least have a point that
-   near (a trial replays its point, so that is where it lands); a few dozen trials cannot
-   tell 90 % from 75 %. Judged instead within the skill's fixed tolerance (10 % of the
-   paper's ranges), a box narrower than the paper's was verified more leniently than the bar:
-   C1's hop-flip box of 0.07 m in height claimed 91 %, and 4 of 10 random queries in it came
-   within 10 % of its width.
+1. **Choose** the steadiest success in the log of each cell ``THIN`` tolerances wide; a request
+   gets the action of the one nearest it, run from its own initial conditions (``NearestModel``).
+2. **The box**, from the points alone: the best (:func:`_best_box`) in which ``COVERAGE`` (else
+   the next of ``COVERAGES``) of random requests have a point within ``BOX_TOLERANCE`` of its width.
+3. **Densify** (the first ``DENSIFY_SHARE`` of the budget) the best box covered
+   ``DENSIFY_COVERAGE``: variations of the points nearest uncovered requests add points.
+4. **Validate** (the rest; the paper spends none here) at uniform random requests in that box: the
+   verified box is the best inside it where ``RELIABILITY`` succeeded within ``BOX_TOLERANCE`` of
+   its width (spec §9), as the points bear out too.
 
-A task parameter that follows from the others (``Skill.follows``: a hop-flip's or hop-roll's
-height, which comes with its length) is left out of every box above, and out of the requests:
-the points keep it, and the model's validation says what it came to over the verified box
-(``follows``).
+A task parameter that follows from the others (``Skill.follows``: a height) is left out of the
+boxes and the requests; the validation says what it came to. Why so: docs/decisions.md.
 """
 
 from __future__ import annotations
@@ -68,10 +35,7 @@ BOX_TOLERANCE = 0.1  # a verified request's error, as a share of its box's width
 COVERAGE = 0.97  # share of a box's requests the points must cover for it to be validated
 COVERAGES = (COVERAGE, 0.9, 0.8, 0.7, 0.6, 0.5)  # the shares tried in turn, where none is met
 # The box densified is the best the points cover this share of (then the lower COVERAGES):
-# its holes are what the densifying trials fill. Measured by hand on C1 (docs/decisions.md,
-# "Densify the box three quarters covered"): with 0.6-0.8, seed 1's hop-flip box moved to the
-# same fast hops, with 0.85 it stayed at the slow ones; on seed 2, 0.6 and 0.7 gave a
-# narrower box or none.
+# its holes are what the densifying trials fill (why three quarters: docs/decisions.md).
 DENSIFY_COVERAGE = 0.75
 DENSIFY_COVERAGES = (DENSIFY_COVERAGE, *(c for c in COVERAGES if c < DENSIFY_COVERAGE))
 COVER_SAMPLES = 4000
@@ -79,8 +43,7 @@ CUTS = 9  # candidate box edges per parameter: quantiles of the requests
 BOXES_AT_ONCE = 256  # candidate boxes _best_box judges in one array operation
 MIN_INSIDE = 20  # requests a box must hold to be judged
 # Validation trials a verified box must hold. Not 20: the best of many candidate boxes is
-# picked, and one of 20 requests at 90 % is a weak claim. On C1 (seed 1) a hop-roll box
-# 0.01 m/s wide was verified on 20 requests at 95 %, and 6 of 10 random queries in it then hit.
+# picked, and one of 20 requests at 90 % is a weak claim.
 MIN_VERIFIED = 40
 DENSIFY_SHARE = 0.5  # of the phase's budget, spent adding successes where the box lacks them
 DENSIFY_SIGMA = 0.01  # step of a densifying variation, in the action's unit cube
@@ -250,9 +213,8 @@ class GeneralizeNearest(Phase):
 
     def _densify(self, rng: np.random.Generator, n: int) -> list[Draft]:
         """Variations of the points nearest requests in the box that no point covers within
-        ``BOX_TOLERANCE`` of its width: a success lands near its point (on C1, a step of 0.01
-        in the unit cube from a hop-flip's point succeeds in 12 of 40 trials, 0.02 m and
-        0.003 m from it in median), where the validation's requests would find none."""
+        ``BOX_TOLERANCE`` of its width: a success lands near its point, where the
+        validation's requests would find none."""
         space = self.skill.space
         lo, hi = self._bounds(self.box)
         task = [self.box_params.index(k) for k in self.box_task]
@@ -290,8 +252,7 @@ class GeneralizeNearest(Phase):
             if not self.densifying:
                 # Asked again over the points it has now, inside the box densified: over the
                 # whole span the box chosen could move to where no trial added a point, on
-                # coverage judged from a few of its random requests (C1, seed 2, by hand: a
-                # box at 0.10-0.20 m/s hops, where nothing verified).
+                # coverage judged from a few of its random requests.
                 self.box = self._covered_box(within=self.box)
             return
         for spec, out in zip(specs, outcomes, strict=True):
@@ -313,9 +274,7 @@ class GeneralizeNearest(Phase):
         task = [params.index(k) for k in self.box_task]
         errors[:, task] = np.array([e for _, _, e in self.results]).reshape(len(x), len(task))
         # The same judgement of many more requests, from the points alone: a box of a few dozen
-        # trials at 90 % may cover less (C1, seed 1: a hop-roll box verified at 90 % on 50 had
-        # points within a tenth of its width for 75 % of 2,000 requests, and the curriculum
-        # check found 7 of 10 random queries in it on target).
+        # trials at 90 % may cover less.
         lo, hi = self._bounds(self.box)
         rng = np.random.default_rng([*self.seed, 1])
         predicted = rng.uniform(lo, hi, size=(COVER_SAMPLES, len(params)))
@@ -406,14 +365,11 @@ def _best_box(
     at least; None if there is none. Best is the most of the paper's box (the volume of the
     overlap, in units of the paper's ranges; a parameter the paper gives no range counts its
     width), then the widest (volume in those units). The paper's ranges are the bar a verified
-    range is measured against (spec §9), and a box need not be widest to cover more of them:
-    on C1 (seed 1) the widest hop-roll box held rolls from 0.46 m/s hops but none longer than
-    1.14 m, and one over 0.89–1.91 m/s reaches 1.65 m (docs/decisions.md). With
-    ``errors`` (per row and parameter), a row counts as ok only where each error is within
+    range is measured against (spec §9), and a box need not be widest to cover more of them.
+    With ``errors`` (per row and parameter), a row counts as ok only where each error is within
     ``BOX_TOLERANCE`` of the candidate box's width. With ``also`` (rows, their errors), those
-    rows inside a box must meet ``share`` too, judged by their errors alone, and the box must
-    hold one at least. Of boxes equal in both, the first in the order of
-    ``itertools.product`` over each parameter's edge pairs."""
+    rows inside a box must meet ``share`` too, and the box must hold one at least. Ties: the
+    first in the order of ``itertools.product`` over each parameter's edge pairs."""
     if len(x) < min_inside:
         return None
     cuts_from = x if cuts_from is None else cuts_from

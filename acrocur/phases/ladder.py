@@ -2,20 +2,14 @@
 
 Paper, §3: the hop-flip starts from the flip "followed by learning the task for progressively
 higher velocities". A :class:`Ladder` holds a target one ``STEP`` beyond the reached range of
-its parameter (in its direction) and searches, with CMA-ES over the action alone, for a success
-from exactly that initial condition, starting at the action of the success furthest along and
-minimising the skill's achieve score. Once the archive reaches the target the next rung is set
-from there. A rung it cannot climb in ``TRIES`` searches of ``PATIENCE`` generations is leapt
-over: the next target is a step further, from the same reached edge; the ladder is done when
-the edge of the range has been reached or tried.
+its parameter and searches, with CMA-ES over the action alone, for a success from exactly that
+initial condition, from the action of the success furthest along, minimising the skill's achieve
+score. Once the archive reaches the target the next rung is set from there. A rung not climbed
+in ``TRIES`` searches of ``PATIENCE`` generations is leapt over (some speeds are harder than
+faster ones); the ladder is done when the range's edge has been reached or tried.
 
-The search is wide (``SIGMA``): a hop-flip from a faster hop is a different motion, not a
-nudge of the slower one. Measured on C1 (600 N·m hip): from the fastest hop-flips of a run
-(0.26–0.30 m/s), CMA-ES at 0.8 m/s with σ 0.3 found a success in 3 of 4 starts, within 6–12
-generations of 12; at 1.4 m/s in 3 of 4, within 3–8. A local search (σ 0.012) climbed from 0.05
-to only 0.3 m/s over a whole explore phase. Some speeds are harder than faster ones (a whole
-run's ladder spent 2,500 trials at 0.225 m/s and found none), hence the leap rather than a
-smaller rung.
+The search is wide (``SIGMA``): a hop-flip from a faster hop is a different motion, not a nudge
+of the slower one (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -29,12 +23,9 @@ from acrocur.phases import cmaes
 # a rung, in the parameter's unit (m/s): within two of the nearest model's speed tolerance
 # (0.14 m/s for hop-flip), so every speed between rungs has a success near enough to run
 STEP = 0.2
-# A rung not climbed in one search of 8 generations is leapt over. With 2 searches of 15 (as
-# first built), C1's seed-1 hop-flip spent 1,049 explore trials on rungs of 0.75 and 0.95 m/s
-# and found nothing there, and 2 hop-flips from hops over 0.6 m/s in the whole explore; leaping
-# sooner, with the explore's draws by rank and one frontier emitter a batch, 449 from hops of
-# 0.8 m/s and up (seed 2: 137, from none; docs/decisions.md, "Fast hop-flips"). A rung leapt
-# over is filled in from both sides later, by mutations and fill emitters.
+# A rung not climbed in one search is leapt over, soon: searching on leaves no trials for the
+# rungs beyond (docs/decisions.md). A rung leapt over is filled in from both sides later, by
+# mutations and fill emitters.
 PATIENCE = 8  # generations of one search on a rung
 TRIES = 1  # searches on a rung, from the same start with other samples, before it is leapt over
 POPSIZE = 12

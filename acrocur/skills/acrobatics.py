@@ -1,28 +1,16 @@
 """Acrobatics: a random chain of flips, hop-flips and hop-rolls, recovery hops between (spec §5).
 
-A chain of ``CHAIN_LENGTH`` skills is drawn from the run's learned models: each skill with a
-verified range, its parameters uniform in that range, its action the model's answer. A flip
-starts from rest, so it may open a chain only; each hop-flip or hop-roll is done as it was
-learned, after ``PRE_HOPS`` hops at its speed αv and ``HOLD_HOPS`` more (below). Between
-them the skill before recovers (``recovery.py``; each with the R it was learned with) heading
-for that speed αv, and then ramps on at the recovery's pace until it holds that gait and
-lands on it (``RAMP_MOST`` hops at most; a jump from a 3 m/s landing to a slow hop falls).
-Without a fitted recovery, ``RAMP_HOPS`` hops change the speed evenly from the rule's. A chain
-succeeds when every stage lands on its foot and every skill turns fully; its measures say how
-many skills landed (``landed``) and how many came within tolerance of their request
-(``on_target``), and each skill's length and height (``length_1``, ``height_1``, …).
+A chain of ``CHAIN_LENGTH`` skills is drawn from the run's learned models, parameters uniform in
+each verified range, actions the models' answers. A flip starts from rest, so it may open a chain
+only; a hop-flip or hop-roll is done as it was learned, after ``PRE_HOPS`` hops at its speed αv,
+and ``HOLD_HOPS`` more. Between them the skill before recovers (``recovery.py``) toward that αv
+until it lands on that gait (``RAMP_MOST`` hops at most). A chain succeeds when every stage lands
+on its foot and every skill turns fully; its measures count the skills ``landed`` and
+``on_target``, with each one's length and height (m). The spec carries the chain as drawn
+(``TrialSpec.chain``), so a row replays without the models.
 
-The trial's spec carries the chain with the actions as drawn (``TrialSpec.chain``), so a row
-replays without the models.
-
-**What makes a chain hold** (docs/decisions.md, "Acrobatics"): a skill from a hop magnifies a
-change of its start many times over at its landing, and its recovery was judged over 5 hops.
-So each skill from a hop holds its gait ``HOLD_HOPS`` hops more before it (the slow gaits
-settle: the start comes back to the one its point was judged from), and a chain draws only
-*qualified* points (:meth:`candidates`, run once each by the chains phase with
-:meth:`qualifying_chain`): those that, from that start, succeed twice in a row, the second
-after their own recovery and a ramp back, and then hop on for ``QUALIFY_HOPS`` recovery hops;
-the chains phase then drops those at which its first chains fail most (``phases/chains.py``).
+A skill from a hop magnifies a change of its start at its landing, so a chain holds only with
+the hold hops and *qualified* points (:meth:`candidates`, ``phases/chains.py``; docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -57,22 +45,12 @@ _LINK_SKILLS = {cls.name: cls for cls in (Hop, Flip, HopFlip, HopRoll)}
 REDRAWS = 20
 RAMP_HOPS = 3  # hops between one skill's recovery and the next one's hops at αv
 # hops the last may take to reach αv and land on its gait: at RAMP_RATE (0.05 m/s) a hop, a
-# catch at 1.1 m/s comes to 0.5 m/s in 12 hops at least, one at 3 m/s to 0.1 m/s in 58, and
-# each step waits for a landing on its gait (1.8 hops a step over 40 of seed 1's chains on C1)
+# catch at 3 m/s comes to 0.1 m/s in 58 at least
 RAMP_MOST = 60
 ROLLS = ("hop-roll",)  # skills whose body may touch the ground, length from their start
-# Hops on the gait at αv before a skill from a hop, beyond the PRE_HOPS it was learned with.
-# Measured on C1 (seed 1), the chains phase with its points qualified under the same hold: 5
-# more hops, 27 % of 1,862 chains succeed; 10, 66 %. With a one-link qualification, of 40
-# chains of 5 hop-flips: 0 / 5 / 10 / 20 / 30 more hops, 0 / 4 / 13 / 11 / 11 succeed; without
-# qualified points, 10 more hops make 0 of 40. Measured again with the hop-flip boxes at
-# 0.75-0.98 / 0.75-0.90 m/s hops (seed 1 / seed 2, docs/decisions.md "Fast hop-flips"): 0 / 5 /
-# 10 / 20 / 30 more hops, 56 / 70 / 75 / 83 / 78 % of seed 1's chains and 0 / 0 / 100 / 63 % (to
-# 20) of seed 2's succeed; 20 simulates the phase 37 % longer, over the run's 10 minutes. With
-# the chains' ramps waiting for each gait (recovery.SettlingRecovery; the phase learned again on
-# copies, seeds 1 / 2): 3 / 5 / 10 more hops, 66 / 77 / 68 % and 63 / 60 / 66 % of the second
-# half's chains succeed, the phase stepping 76 / 79 / 101 M and 73 / 79 / 95 M times (78 M and
-# 76 M before, with 10 hops and ramps that did not wait: 69 % / 52 %).
+# Hops on the gait at αv before a skill from a hop, beyond the PRE_HOPS it was learned with:
+# the gait settles, so the start comes back to the one its point was judged from
+# (docs/decisions.md).
 HOLD_HOPS = 5
 QUALIFY_HOPS = 20  # recovery hops a qualifying trial asks of its point (a skill's trial: 5)
 QUALIFY_REQUESTS = 2000  # random requests in a box: the points answering them are candidates
@@ -173,8 +151,8 @@ class Acrobatics(Skill):
             chosen = [(a.trial_id, {model.param: a.s}, {}, a.action) for a in model.anchors]
             chosen = [c for c in chosen if lo <= c[1][model.param] <= hi]
         else:
-            # Measured on C1 (seed 1): of the 93 points that answer its box, 10 qualify and 66 %
-            # of chains succeed; of the 255 within a speed scale of the box, 27 and 64 %.
+            # the points that answer requests in its box, not all near it: fewer to qualify,
+            # and their chains hold as well (docs/decisions.md)
             ids = model.answering(QUALIFY_REQUESTS)
             chosen = []
             for p in model.points:

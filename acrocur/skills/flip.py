@@ -1,21 +1,15 @@
 """Flip: from rest, one action throws the figure through a full turn onto its foot; then
-``RECOVERY_HOPS`` recovery hops: with the run's hop model at the recovery speed R(s) of the
-landing by the rule, until a quarter into its explore the flip's own R is fitted, and with
-that R after (``recovery.py``; the stages: ``skills/sequence.py``).
+``RECOVERY_HOPS`` recovery hops, with the run's hop model at the recovery speed R(s) of the
+landing: by the rule, and from a quarter into its explore with the flip's own fitted R
+(``recovery.py``; the stages: ``skills/sequence.py``).
 
-The task parameter is the flip's length, from the foot at take-off to the foot at landing:
-
-    αl = x_foot(landing) − x_foot(take-off)                                         (m)
-
-A flip trial succeeds when the flight turns the figure by one full turn (|Δpitch| within
-``FULL_TURN_SLACK`` of 2π, either way round), lands on the foot, and every recovery hop lands on
-the foot too, the last with the leg upright (``sequence.UPRIGHT``); a failure names its stage
-(``fall:leg in recovery hop 1``, ``fall:body in the flip``, ``no full turn in the flip``,
-``fall:lean in recovery hop 5``). Its measures also give the flip's peak height αh (the
-figure's highest point in the flight, m), the turn (rad), the recovery speed (m/s) and
-``spread``, the standard deviation of the recovery hops' speeds (m/s): how calmly the figure
-hops on, the anchor cost the model's chain weighs, as hop's spread; and, where every recovery
-hop landed, ``lean``: how far the leg leans from vertical at the last (rad).
+The task parameter is the flip's length, αl = x_foot(landing) − x_foot(take-off) (m). A trial
+succeeds when the flight turns the figure one full turn (|Δpitch| within ``FULL_TURN_SLACK`` of
+2π, either way), lands on the foot, and every recovery hop lands on the foot, the last with the
+leg upright (``sequence.UPRIGHT``); a failure names its stage (``fall:body in the flip``). Its
+measures also give the peak height αh (m), the turn (rad), the recovery speed (m/s), ``spread``
+(the recovery hops' speeds' standard deviation, m/s: the anchor cost, as hop's) and ``lean``
+(rad, the leg from vertical at the last recovery hop).
 """
 
 from __future__ import annotations
@@ -39,13 +33,11 @@ class Flip(Skill):
     tolerance = {"length": 0.1}  # 10 % of the paper's 1.6–2.6 m
     paper_range = {"length": (1.6, 2.6)}
     needs = ("hop",)
-    # Measured on C1 with a 200 N·m hip: 9 % of σ = 0.005 mutations of the seed succeed, 0 % of
-    # σ = 0.05; over a 2,000-trial flip (seed 1), scale 1.0 / 0.4 / 0.2 gave verified lengths
-    # 2.16–2.45 / 1.43–2.18 / 1.75–2.10 m.
+    # Small steps: a flip's successes lie on a thin manifold, which wide mutations leave
+    # (docs/decisions.md).
     explore_scale = 0.4
     # A quarter into its explore, an R is fitted on its full-turn landings so far; the rest of
-    # its trials recover with it instead of the rule (docs/decisions.md, "Flip": on C1 its
-    # explore found about 45 % more successes).
+    # its trials recover with it instead of the rule (docs/decisions.md).
     refits_recovery_at = 0.25
     recovery_skills = ("flip",)
 
@@ -62,9 +54,8 @@ class Flip(Skill):
     def seed_action(self) -> Action:
         """A stiff brief lean back, a slow soft fold forward that tips the figure back, a hard
         swing of the body back that throws it up and round, the body thrown forward again to
-        turn the legs under, and a firm hold for the landing: a 1.33 m flip on C1 (peak 1.98 m)
-        that recovers. The first achieve success of C1 (seed 1) on the firm ground, from the
-        soft ground's seed, which turns 2.5 times there and falls (docs/decisions.md)."""
+        turn the legs under, and a firm hold for the landing: a flip of about 1.3 m on C1 that
+        recovers (how it was found: docs/decisions.md)."""
         t, kp = self.tau, self._kp
         return Action(
             (
@@ -101,10 +92,8 @@ class Flip(Skill):
 
     def achieve_score(self, outcome: TrialOutcome) -> float:
         # How far from a full turn, then how many recovery hops landed: a flip that lands but
-        # falls on hopping on is closer to a success than one that never turns. (Tried, not
-        # kept: the error capped at 2π, as a skill from a hop's is. C3's flip achieve, whose
-        # flips barely turn, then succeeded, but C1's took 305 and 833 trials on seeds 2 and
-        # 3, against 209 and 65: docs/morphologies.md.)
+        # falls on hopping on is closer to a success than one that never turns. The error is
+        # capped at π, not at 2π as a skill from a hop's (docs/morphologies.md).
         error = min(math.pi, abs(abs(outcome.achieved.get("turn", 0.0)) - 2 * math.pi))
         if not outcome.n_landings:
             return 20.0 + error

@@ -1,24 +1,16 @@
 """Skills done from a hop (hop-flip, hop-roll): ``PRE_HOPS`` hops at the speed αv, the skill's
 action at the next landing, then ``RECOVERY_HOPS`` recovery hops (spec §5).
 
-The hops at αv are hops on the gait at αv from the run's gait library (``gaits.py``, carried
-in the skill's fitted recovery), each corrected by the gait's feedback, from that gait's own
-landing: the figure is hopping at αv when the skill's action starts. (From rest, five hops at
-the hop model's action for αv reach about 0.5 m/s whatever αv: on C1, hop-flips "from 2 m/s
-hops" had come from 0.33 m/s.) Without a fitted recovery (a skill learned by hand alone), the
-hops are the hop model's, from rest.
+The hops at αv are on the gait at αv of the run's gait library (``gaits.py``, carried in the
+skill's fitted recovery), each corrected by the gait's feedback, from that gait's own landing,
+since hops from rest do not reach a fast αv. Without a fitted recovery (a skill learned by hand
+alone), the hops are the hop model's, from rest.
 
-The initial-condition parameter is the hop speed αv (I), asked of the run's hop model; the task
-parameters are the skill's length αl and height αh (T, see ``skills/sequence.py``). A trial
-succeeds when every hop before lands on the foot, the skill turns the figure by one full turn
-and lands on the foot (a roll: with its body on the ground on the way), and every recovery hop
-lands too, the last with the leg upright (``sequence.UPRIGHT``); a failure names its stage
-(``fall:body in the hop-flip``, ``no full turn in the hop-roll``, ``fall:leg in recovery hop 2``,
-``fall:lean in recovery hop 5``).
-
-Measures: ``speed`` (the αv asked), ``approach_speed`` (the COM speed over hops 2–5, m/s: what
-the hops before reached), ``length``, ``height``, ``turn`` (rad), ``recovery_speed`` and
-``spread`` (m/s) and ``lean`` (rad) as for the flip.
+The initial-condition parameter is αv (I, m/s); the task parameters are the skill's length αl
+and height αh (T, m; ``skills/sequence.py``). A trial succeeds as a flip does (a roll: with its
+body on the ground on the way), every hop before landing on the foot too. Measures: ``speed``
+(the αv asked), ``approach_speed`` (COM speed over hops 2–5, m/s), ``length``, ``height``,
+``turn`` (rad), ``recovery_speed`` and ``spread`` (m/s), ``lean`` (rad) as for the flip.
 """
 
 from __future__ import annotations
@@ -96,7 +88,7 @@ class FromHop(Skill):
     def run_trial(self, sim: Simulator, spec: TrialSpec) -> TrialOutcome:
         seq = self.sequence(spec)
         if seq.gaits is not None:
-            # Hopping at αv already: five hops from rest reach about 0.5 m/s whatever αv
+            # Hopping at αv already: hops from rest do not reach a fast αv
             sim.reset(*seq.gaits.landing_pose(sim, spec.init["speed"]))
         else:
             sim.reset(*sim.rest_state())
@@ -123,10 +115,9 @@ class FromHop(Skill):
         # As the flip's: how far from a full turn, then how many recovery hops landed (for a
         # hop-roll, and how upright the last: ``stood``); a motion that goes backwards is no
         # start for one that goes forwards.
-        # The turn's error is not capped: on a ladder's new rung the action first thrown mostly
-        # turns the figure barely at all (C1: 900 trials from 0.46-0.55 m/s hops turned less
-        # than 0.7 rad), and a cap at π made them all score alike, leaving CMA-ES nothing to
-        # follow.
+        # The turn's error is capped at 2π, not π: on a ladder's new rung the action first
+        # thrown mostly turns the figure barely at all, and a cap at π would score them all
+        # alike, leaving CMA-ES nothing to follow.
         a = outcome.achieved
         landed = outcome.n_landings
         error = min(2 * math.pi, abs(abs(a.get("turn", 0.0)) - 2 * math.pi))

@@ -1,18 +1,13 @@
 """Hop: from rest, the same action at every landing; the task parameter is the steady speed.
 
 A hop trial emits the action ``HOPS`` times (at the start and at each landing) and ends at the
-last landing. Its speed αv is the mean horizontal COM speed over the steady hops, landings
-``STEADY_FROM`` to ``HOPS``:
-
-    αv = (x_com[HOPS] − x_com[STEADY_FROM]) / (t[HOPS] − t[STEADY_FROM])        (m/s)
-
-and ``spread`` is the standard deviation of the per-hop speeds over the same hops, a measure of
-how steady the gait is. A trial succeeds when every hop lands on the foot and the gait has
-settled: the mean speeds over the first and the second half of the steady hops differ by at
-most ``STEADY_DRIFT`` (a gait alternating long and short hops is steady; one still speeding up
-is not). A gait still drifting after ``STEADY_FROM`` hops has no steady speed to learn, and most
-such gaits fall a few hops later (failure reason ``unsteady``). A failed trial still reports
-a speed: its mean COM speed from the start to where it ended.
+last landing. Its speed is the mean horizontal COM speed over the steady hops,
+αv = (x_com[HOPS] − x_com[STEADY_FROM]) / (t[HOPS] − t[STEADY_FROM]) (m/s), and ``spread`` the
+standard deviation of the per-hop speeds over them (m/s): how steady the gait is. A trial
+succeeds when every hop lands on the foot and the gait has settled: the mean speeds of the
+steady hops' two halves differ by at most ``STEADY_DRIFT`` (a gait alternating long and short
+hops is steady; one still speeding up is not, and has no steady speed to learn: ``unsteady``).
+A failed trial still reports a speed: its mean COM speed from the start to where it ended.
 """
 
 from __future__ import annotations

@@ -27,12 +27,8 @@ class HopFlip(FromHop):
     paper_range = {"speed": (0.5, 1.9), "length": (1.2, 2.3), "height": (1.5, 1.7)}
     explore_scale = Flip.explore_scale  # its successes lie on as thin a manifold as the flip's
     # Its height comes with its length, as a roll's does (skills/hop_roll.py): at one hop speed
-    # the successes of C1 that end upright scatter 19-53 mm about a line through their length
-    # (bands of 0.2 m/s, seed 1), and a box whose height is judged within a tenth of its own
-    # width was verified on neither seed (1,200 trials each, all 600 validation trials of seed 1
-    # succeeding). With the height left to follow, the same points verified 1.06-1.30 m/s ×
-    # 1.41-1.89 m and 1.52-1.79 m/s × 1.79-2.29 m (docs/decisions.md, "A hop-flip's height
-    # follows its length too").
+    # the successes scatter about a line through their length, wider than a tenth of any height
+    # box they could verify; so a request gives the speed and the length (docs/decisions.md).
     follows = ("height",)
 
     @property

@@ -21,7 +21,7 @@ class HopRoll(FromHop):
     needs = ("hop",)
     recovery_skills = ("hop-roll",)  # its trials recover with the R fitted for it
     # A roll lands unlike the flips and hop-flips whose R its first trials take: a quarter into
-    # its explore it fits one on its own landings (docs/decisions.md, "Hop-roll fits its own R").
+    # its explore it fits one on its own landings (docs/decisions.md).
     refits_recovery_at = 0.25
     body_contact = True
     # A roll's height follows from its length: small changes of a roll's action move the two
@@ -52,10 +52,9 @@ class HopRoll(FromHop):
     def seed_action(self) -> Action:
         """A stiff fold forward (the body down in front); a soft pull back past straight,
         which vaults the leg over the planted body; a soft fold for the landing; a stiff hold
-        the other way. A forward roll of 0.86 m (peak 1.31 m) from a 1.0 m/s gait on C1 on the
-        soft ground it was made on (a short CMA-ES search over hops on the gait at five speeds
-        with C1's 600 N·m hip, see docs/decisions.md); on the firm ground it turns 4.9 rad of
-        the 2π and falls short, and C1's achieve (seed 1) found a roll 28 trials from it."""
+        the other way. Made for C1, on a softer ground, from a 1.0 m/s gait by a short CMA-ES
+        search; on the firm ground it falls short of the full turn, a start for achieve's
+        search (docs/decisions.md)."""
         t, kp = self.tau, self._kp
         return Action(
             (
@@ -72,8 +71,6 @@ class HopRoll(FromHop):
         return {"speed": min(hi, max(lo, 1.0))}
 
     def stood(self, outcome: TrialOutcome) -> float:
-        # A roll that lands its recovery hops leaning ranks by how far it leans. Measured on C1:
-        # the longest verified rolls reach 0.29 and 0.24 m further so (seeds 1 and 2); ranked
-        # so, the flip and hop-flip lost more than they gained (docs/decisions.md, "Lean
-        # failures ranked by their lean").
+        # A roll that lands its recovery hops leaning ranks by how far it leans; the flip and
+        # hop-flip do not, it cost them more than it gave (docs/decisions.md).
         return stood(outcome)

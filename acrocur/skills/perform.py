@@ -1,28 +1,19 @@
 """Perform: skills one after another in one simulation, from rest (``acrocur perform``).
 
-A perform trial's spec carries its links in ``chain`` (JSON), each with what its skill's model
-answered (``acrocur/perform.py`` resolves them): ``skill``, ``request``, and ``hops`` (hop),
-``time`` (stand), ``action`` and ``init`` (a flip, hop-flip or hop-roll: its action and the
-approach speed it was learned from), ``tolerance`` (how near the request counts as on target).
-The figure starts standing at rest; each link, in order:
+A perform trial's spec carries its links in ``chain`` (JSON, resolved by ``acrocur/perform.py``).
+From standing at rest, each link in order:
 
-- ``stand`` (first link only): it stands ``time`` s, the hip held upright;
+- ``stand`` (first only): stand ``time`` s, the hip held upright;
 - ``hop``: ``hops`` hops on the gait at ``speed``, each corrected by the gait's feedback;
 - ``flip`` (first, or after a stand): the flip's action;
 - ``hop-flip`` / ``hop-roll``: ``PRE_HOPS + HOLD_HOPS`` hops on the gait at its approach speed,
   as acrobatics holds them, then the skill's action.
 
-To a link's speed the figure gets, from rest, by ``RUN_UP`` hops of the hop model's action for
-it (the start after which a hop trial measures its steady speed); hopping, by a ramp of its gait
-that waits for each landing on the gait it holds (``recovery.SettlingRecovery``, as a chain's).
-A flip, hop-flip or hop-roll is followed by ``RECOVERY_HOPS`` recovery hops, with the R it was
-learned with, heading for the next link's speed; a perform that ends on them must end upright.
-
-What a link achieved (measures ``speed_K``, ``length_K``, ``height_K`` for link K, from 1):
-a hop's mean COM speed over its hops; a skill's length and height (``skills/sequence.py``) and,
-from a hop, its approach speed, the mean COM speed over the hops before it. ``ok_K`` is 1 where
-the link's stages all landed, ``on_target_K`` 1 where, besides, every task parameter it asked
-for came within its tolerance; ``failed_link`` names the link whose stage fell (0: none).
+A speed is reached from rest by ``RUN_UP`` hops, and hopping by a ramp of the gait
+(``recovery.SettlingRecovery``). A flip, hop-flip or hop-roll is followed by ``RECOVERY_HOPS``
+recovery hops with the R it was learned with. Measures, for link K from 1: ``speed_K`` (m/s),
+``length_K``, ``height_K`` (m), ``ok_K``, ``on_target_K``; ``failed_link``, the link whose stage
+fell (0: none).
 """
 
 from __future__ import annotations

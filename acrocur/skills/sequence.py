@@ -1,16 +1,14 @@
 """A trial as a sequence of stages (spec §5): hops at a speed, a skill's action, recovery hops.
 
 One action is emitted per stage, at the start and at each landing; a ramp stage repeats until
-its speed is reached. A skill's stage ends at its landing; the recovery hop after it then checks
-the turn (a flip or a roll turns the figure by one full turn, either way round) and hands the
-hops on to the skill's recovery (``recovery.py``: transition hops, then a gait's feedback) or,
-without a fitted one, to the rule's hop speed R(s). A sequence that ends on recovery hops must
-end upright: its last landing with the leg within ``UPRIGHT`` of vertical (else ``fall:lean``).
-After the episode, :meth:`Sequence.failure` says which stage failed and
-:meth:`Sequence.skill_results` what each skill's motion achieved:
+its speed is reached. A skill's stage ends at its landing; the recovery hop after it checks the
+turn (one full turn, either way round) and hands the hops on to the skill's recovery
+(``recovery.py``) or, without a fitted one, to the rule's hop speed R(s). A sequence that ends on
+recovery hops must end upright, the leg within ``UPRIGHT`` of vertical (else ``fall:lean``).
+:meth:`Sequence.failure` says which stage failed, :meth:`Sequence.skill_results` what each
+skill's motion achieved:
 
-    length  αl = x_foot(landing) − x_foot(take-off)     (m; for a roll, from the foot at the
-                                                          roll's start: its body touches down)
+    length  αl = x_foot(landing) − x_foot(take-off)     (m; a roll's from the foot at its start)
     height  αh = the figure's highest point above the ground in the skill's stage (m)
     turn       = pitch(landing) − pitch(skill start)    (rad)
 """
@@ -38,11 +36,7 @@ from acrocur.trial import TrialOutcome
 FULL_TURN_SLACK = 0.8  # rad: a flip or roll turns 2π ± this before it lands
 NO_FULL_TURN = "no full turn"
 # rad: the leg's greatest lean from vertical at the last recovery landing. A figure that lands
-# five recovery hops while it tips over slowly is falling, not hopping on: on C1 (seed 1) every
-# flip, hop-flip and hop-roll success that hopped on for 20 recovery hops leaned at most
-# 0.16 rad at the fifth (194 of 750 sampled), and of those leaning more than 0.2 rad none did
-# (0 of 458). Steady hops land within 0.04 rad (90 %). See docs/decisions.md, "Upright at the
-# end".
+# five recovery hops while it tips over slowly is falling, not hopping on (docs/decisions.md).
 UPRIGHT = 0.2
 LEANING = "fall:lean"
 
@@ -163,7 +157,7 @@ class Sequence:
         """Whether the body may touch the ground while action ``k`` (0-based, already emitted)
         runs: where its stage's motion allows it (a roll). An action's index is its stage's
         only until a ramp hop repeats (in a chain, until its gait reaches the next skill's
-        speed); judged by the stage of their index, the rolls after one fell on touching."""
+        speed); judged by the stage of their index, the rolls after one would fall on touching."""
         return self.stages[self._emitted[k]].body_contact
 
     def _next_stage(self) -> int:
