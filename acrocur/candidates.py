@@ -56,8 +56,7 @@ def own_recovery_start(run_dir: Path, skill: Skill) -> int:
 def candidate_query(skill: Skill, since: int = 0) -> str:
     """The SQL that selects the experiences a skill's model may be built from: its successes
     in the search phases, from trial ``since`` on. (A flip's first successes recovered by the
-    rule; an action that hopped on after the rule may fall after the R fitted later, and on
-    C1 such anchors made the validation fail at 1.2–1.8 m.)"""
+    rule; an action that hopped on after the rule may fall after the R fitted later.)"""
     since_sql = f"AND trial_id >= {since} " if since else ""
     if skill.model_kind == "nearest":
         columns = ", ".join([*(f"init_{k}" for k in skill.init_params), *skill.task_params])

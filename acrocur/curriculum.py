@@ -130,9 +130,7 @@ class Curriculum:
             if refits:
                 # One still searching at that share of its budget fits its own R there, where
                 # enough of its trials turned fully, for the rest: the R it has was fitted on
-                # other skills' landings. On C5 (seed 5) 1,652 of the hop-roll's 5,100 achieve
-                # trials turned and landed and fell in their recovery hops; fitted so, its
-                # first success came after 2,561 trials.
+                # other skills' landings, and may let every one of its turns fall.
                 until = int(search_budget * skill.refits_recovery_at)
                 self.drive(skill, achieve, until=until, own_recovery=False)
                 own = not achieve.done and self.fit_own_recovery(skill, index)
@@ -141,9 +139,7 @@ class Curriculum:
             if not starts:  # no success inside explore's grid: none to explore or generalize
                 if refits and not own:
                     # Its own R is fitted all the same, where its trials turned and landed: the
-                    # next skill that fits one starts from it (measured before the mid-achieve
-                    # fit above: C5's flip found none, and its hop-roll found 1,026 successes
-                    # with the R of those flips, 1 without).
+                    # next skill that fits one starts from it.
                     self.fit_own_recovery(skill, index)
                 return None
         else:
