@@ -18,7 +18,7 @@ import duckdb
 from acrocur import experience_log
 from acrocur.action import ActionError
 from acrocur.atomic_file import WriteError
-from acrocur.curriculum import CurriculumError
+from acrocur.curriculum_plan import CurriculumError
 from acrocur.log_files import LogFileError
 from acrocur.morphology import MorphologyError
 from acrocur.run_folder import RunError
