@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from acrocur.action import Action, Piece
-from acrocur.model import SITE_HEEL, SITE_TOE
+from acrocur.mjcf import SITE_HEEL, SITE_TOE
 from acrocur.physics import FigureState
 from acrocur.simulator import Simulator
 

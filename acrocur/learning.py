@@ -30,7 +30,7 @@ from acrocur.experience_log import (
     read_batches,
     remove_leftovers,
 )
-from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.mjcf import DEFAULT_TIMESTEP
 from acrocur.morphology import Morphology
 from acrocur.phases.achieve import Achieve
 from acrocur.phases.explore import Explore

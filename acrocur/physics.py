@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from acrocur import model as names
+from acrocur import mjcf as names
 
 # A float64 sample's most significant byte, in memory: 0 for 0.0, not 0 for a contact flag 1.0.
 _HIGH_BYTE = 7 if sys.byteorder == "little" else 0

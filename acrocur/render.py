@@ -17,8 +17,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from acrocur import model as names
-from acrocur.model import build_spec
+from acrocur import mjcf as names
+from acrocur.mjcf import build_spec
 from acrocur.morphology import Morphology
 from acrocur.replay import Motion
 from acrocur.terrain import Terrain

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from acrocur.action import Action
-from acrocur.model import compile_model, hip_inertia
+from acrocur.mjcf import compile_model, hip_inertia
 from acrocur.morphology import Morphology
 from acrocur.physics import FigureState, Physics
 from acrocur.terrain import Terrain

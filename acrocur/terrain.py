@@ -6,7 +6,7 @@ starts hopping at x = 0), then ``[[gap]]`` tables (``start``, ``width``, m) and 
 tables (``start``, ``width``, ``height``, m). Unknown fields are refused, and a bad value names
 the file and the field. Features lie between ``CLEAR_START`` and the finish, and do not overlap.
 :func:`generate` draws a random terrain from a seed and a difficulty, sized to what a run's
-jumps reach (``Reach``). The scene is built by ``model.build_spec``: each obstacle a block on
+jumps reach (``Reach``). The scene is built by ``mjcf.build_spec``: each obstacle a block on
 the ground, each gap drawn as a pit ``PIT_DEPTH`` deep in the plane the skills were learned on.
 """
 

@@ -45,7 +45,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from acrocur import model as names
+from acrocur import mjcf as names
 from acrocur.action import Action
 from acrocur.atomic_file import write_text
 from acrocur.experience_log import TRAVERSE, append_apart
@@ -592,7 +592,7 @@ class _Controller:
     def _off_ground(self, x: float) -> str | None:
         """Where a landing with the foot's centre at x (m) is not all on free ground, heel to
         toe ("in gap 1 at …", "on obstacle 2 at …"); None where it is. (A gap is drawn, not
-        carved: ``model._add_terrain``. A foot any of whose sole is over one falls in.)"""
+        carved: ``mjcf._add_terrain``. A foot any of whose sole is over one falls in.)"""
         if _foot_free(self.terrain, x, self.foot):
             return None
         where = self.terrain.feature_at(x, margin=self.foot / 2)

@@ -11,7 +11,7 @@ from conftest import full_turns_before, learn_small
 
 from acrocur import curriculum_plan, replay, run_models, skill_model
 from acrocur.experience_log import CONTEXTS, connect, model_text, read_batches
-from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.mjcf import DEFAULT_TIMESTEP
 from acrocur.physics import folded
 from acrocur.recovery import RECOVERY_HOPS
 from acrocur.simulator import Simulator

@@ -19,7 +19,7 @@ from acrocur import learning, report, run_folder, skill_model
 from acrocur.action import Action, Piece
 from acrocur.curriculum_plan import DEFAULT_PLAN, load_plan, split_budget
 from acrocur.experience_log import batch_files, fetch, read_trial
-from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.mjcf import DEFAULT_TIMESTEP
 from acrocur.phases.generalize_nearest import (
     BOX_TOLERANCE,
     CUTS,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from acrocur import gaits, recovery, skill_model
-from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.mjcf import DEFAULT_TIMESTEP
 from acrocur.runner import make_runner
 from acrocur.simulator import Simulator
 from acrocur.skills import make_skill

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from acrocur import learning, morphology
-from acrocur.model import FOOT, GROUND, compile_model
+from acrocur.mjcf import FOOT, GROUND, compile_model
 from acrocur.physics import Physics
 from acrocur.run_folder import RunError
 from acrocur.simulator import REST_KP

@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from acrocur import model
+from acrocur import mjcf
 from acrocur.action import Action, Piece
 from acrocur.simulator import DIVERGED, DONE, FALL_BODY, NO_LANDING, Simulator
 from acrocur.skills import make_skill
@@ -12,7 +12,7 @@ from acrocur.skills import make_skill
 
 @pytest.fixture(scope="module")
 def sim(c1):
-    return Simulator(c1, timestep=model.DEFAULT_TIMESTEP)
+    return Simulator(c1, timestep=mjcf.DEFAULT_TIMESTEP)
 
 
 def _run(sim, action, n=3, **kw):
@@ -45,14 +45,14 @@ def test_the_seed_hop_lands_again_and_again_and_repeats_bit_for_bit(sim, c1):
 
 def test_the_actuator_pd_follows_a_pd_computed_in_python(c1):
     """The PD runs as actuators; a loop applying τ = clip(kp(θd−θ) − kd·θ̇) itself agrees."""
-    m = model.compile_model(c1)
+    m = mjcf.compile_model(c1)
     fast, ref = mujoco.MjData(m), mujoco.MjData(m)
-    hip = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, model.HIP)]
+    hip = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, mjcf.HIP)]
     kp, theta = 500.0, 0.9
-    kd = 2 * math.sqrt(kp * model.hip_inertia(c1))
+    kd = 2 * math.sqrt(kp * mjcf.hip_inertia(c1))
     ids = [
         mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
-        for n in (model.ACT_STIFFNESS, model.ACT_TARGET, model.ACT_DAMPING)
+        for n in (mjcf.ACT_STIFFNESS, mjcf.ACT_TARGET, mjcf.ACT_DAMPING)
     ]
     fast.ctrl[ids] = [kp, kp * theta, kd]
     for _ in range(2000):
@@ -71,13 +71,13 @@ def test_the_ground_pairs_collide_as_the_geoms_collision_bits_did(name):
     from acrocur import morphology
 
     morph = morphology.resolve(name)
-    by_bits = model.build_spec(morph)
+    by_bits = mjcf.build_spec(morph)
     for pair in list(by_bits.pairs):
         by_bits.delete(pair)
     for g in by_bits.geoms:
-        g.contype, g.conaffinity = (0, 1) if g.name == model.GROUND else (1, 0)
+        g.contype, g.conaffinity = (0, 1) if g.name == mjcf.GROUND else (1, 0)
         g.solref = [morph.contact.timeconst, 1.0]  # the pairs' firmness, as both geoms mix it
-    paired, bits = model.compile_model(morph), by_bits.compile()
+    paired, bits = mjcf.compile_model(morph), by_bits.compile()
     assert paired.npair == 3 and bits.npair == 0
     a, b = mujoco.MjData(paired), mujoco.MjData(bits)
     rng = np.random.default_rng(0)
@@ -93,7 +93,7 @@ def test_the_ground_pairs_collide_as_the_geoms_collision_bits_did(name):
         assert a.ncon == b.ncon
         touched |= {mujoco.mj_id2name(paired, mujoco.mjtObj.mjOBJ_GEOM, c.geom2) for c in a.contact}
     # the leg, its capsule resting on the foot, reaches the ground in no motion like this one
-    assert {model.BODY, model.FOOT} <= touched
+    assert {mjcf.BODY, mjcf.FOOT} <= touched
 
 
 @pytest.mark.parametrize(

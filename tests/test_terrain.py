@@ -11,7 +11,7 @@ import pytest
 
 from acrocur import terrain as T
 from acrocur.action import Action, Piece
-from acrocur.model import TERRAIN, compile_model
+from acrocur.mjcf import TERRAIN, compile_model
 from acrocur.simulator import Simulator
 from acrocur.traverse import BIN, MARGIN, Jump, _Controller
 

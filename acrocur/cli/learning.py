@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from acrocur import learning
-from acrocur import model as model_mod
+from acrocur import mjcf as model_mod
 from acrocur import report as report_mod
 from acrocur import robust as robust_mod
 from acrocur.cli.root import CONTEXT, Finite, cli, run_argument, stopped

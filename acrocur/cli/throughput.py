@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from acrocur import model as model_mod
+from acrocur import mjcf as model_mod
 from acrocur import morphology as morphology_mod
 from acrocur.cli.json_output import emit_json
 from acrocur.cli.root import CONTEXT, cli

@@ -16,7 +16,7 @@ import numpy as np
 
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
-from acrocur.model import hip_inertia
+from acrocur.mjcf import hip_inertia
 from acrocur.morphology import Morphology
 from acrocur.simulator import Episode, Simulator
 from acrocur.skill_model import model_from_dict

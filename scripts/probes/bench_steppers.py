@@ -19,7 +19,7 @@ import mujoco
 
 from acrocur import bench, morphology
 from acrocur import simulator as simulator_mod
-from acrocur.model import DEFAULT_TIMESTEP
+from acrocur.mjcf import DEFAULT_TIMESTEP
 from acrocur.simulator import Simulator
 from acrocur.skills import make_skill
 

@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from acrocur import model, morphology
+from acrocur import mjcf, morphology
 from acrocur.physics import Physics
 
 BODIES = ["C1", "C2", "C3", "C4", "C5"]
@@ -13,7 +13,7 @@ BODIES = ["C1", "C2", "C3", "C4", "C5"]
 @pytest.mark.parametrize("name", BODIES)
 def test_every_body_compiles_with_its_masses_and_every_element_named(name):
     morph = morphology.resolve(name)
-    m = model.compile_model(morph)
+    m = mjcf.compile_model(morph)
     assert math.isclose(float(np.sum(m.body_mass)), morph.total_mass, rel_tol=1e-12)
     for objtype, count in (
         (mujoco.mjtObj.mjOBJ_GEOM, m.ngeom),
@@ -23,33 +23,33 @@ def test_every_body_compiles_with_its_masses_and_every_element_named(name):
     ):
         for i in range(count):
             assert mujoco.mj_id2name(m, objtype, i), f"unnamed {objtype} {i}"
-    assert m.opt.timestep == model.DEFAULT_TIMESTEP
-    has_ankle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, model.ANKLE) >= 0
+    assert m.opt.timestep == mjcf.DEFAULT_TIMESTEP
+    has_ankle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, mjcf.ANKLE) >= 0
     assert has_ankle == (morph.ankle is not None)
 
 
 @pytest.mark.parametrize("name", BODIES)
 def test_the_sole_of_the_foot_starts_on_the_ground(name):
-    m = model.compile_model(morphology.resolve(name))
+    m = mjcf.compile_model(morphology.resolve(name))
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    foot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, model.FOOT)
+    foot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, mjcf.FOOT)
     radius = m.geom_size[foot, 0]
     assert d.geom_xpos[foot, 2] - radius == pytest.approx(0.0, abs=1e-12)
 
 
 def test_export_is_mjcf_that_mujoco_loads_back(c1):
-    xml = model.to_xml(c1)
+    xml = mjcf.to_xml(c1)
     m = mujoco.MjModel.from_xml_string(xml)
     assert m.nu == 3 and float(np.sum(m.body_mass)) == pytest.approx(11.0)
 
 
 def test_the_actuators_are_the_critically_damped_pd_clipped_to_the_torque_limit(c1):
-    m = model.compile_model(c1)
+    m = mjcf.compile_model(c1)
     ph = Physics(m)
     d = ph.data
     rng = np.random.default_rng(42)
-    inertia = model.hip_inertia(c1)
+    inertia = mjcf.hip_inertia(c1)
     for _ in range(50):
         d.qpos[:] = rng.uniform(-0.5, 0.5, m.nq)
         d.qvel[:] = rng.uniform(-8, 8, m.nv)
