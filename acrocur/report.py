@@ -18,7 +18,7 @@ def build(run_dir: Path) -> dict[str, Any]:
     try:
         # the curriculum's trials; traversals and performs are asked for after, counted apart
         total, sim_time, first, last = con.execute(
-            "SELECT count(*), coalesce(sum(sim_time), 0), min(created_at), max(created_at) "
+            "SELECT count(*), coalesce(sum(sim_time ORDER BY trial_id), 0), min(created_at), max(created_at) "
             f"FROM experiences WHERE {LEARNED_SQL}"
         ).fetchone()
         rows = con.execute(
