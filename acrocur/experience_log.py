@@ -40,7 +40,7 @@ from acrocur.trial import LandingRecord, TrialOutcome, TrialSpec
 
 EXPERIENCES, LANDINGS = "experiences", "landings"
 # The skill names of trials the curriculum does not make, which a resume does not replay and a
-# report counts apart: traversals (traverse.py) and performs (perform.py).
+# report counts apart: traversals (traverse.traversal) and performs (perform.py).
 TRAVERSE, PERFORM = "traverse", "perform"
 UNLEARNED = (TRAVERSE, PERFORM)
 LEARNED_SQL = "skill NOT IN (" + ", ".join(f"'{s}'" for s in UNLEARNED) + ")"  # SQL: their rows

@@ -213,7 +213,7 @@ def _add_terrain(spec: mujoco.MjSpec, morph: Morphology, terrain: Terrain) -> No
 
     The ground stays the plane every skill was learned on. A gap is a dark pit ``PIT_DEPTH``
     deep in pictures, and the traversal fails a landing with any of its foot over one
-    (``traverse.py``). Carved out of the ground (boxes with the gaps between), a terrain's
+    (``traverse.control``). Carved out of the ground (boxes with the gaps between), a terrain's
     ground would differ from the one its jumps were rehearsed on by where its boxes end, and
     the cruise hops with it: on C1 by 4e-4 in the state after 47 hops, enough for a hop-flip
     that succeeded from the rehearsed take-off to fall from the traversal's (docs/decisions.md,

@@ -40,7 +40,7 @@ MAX_HOPS = 100  # a hop link's hops at most
 STAND_TIME = 0.5  # s a stand link lasts where it gives no ``time``
 MAX_STAND = 10.0  # s a stand link may last at most
 # Performs are logged with trial ids and batch numbers from here: above any curriculum's, and
-# apart from the traversals' (traverse.py).
+# apart from the traversals' (traverse.traversal).
 FIRST_ID = 2_000_000
 FIRST_BATCH = 800_000
 

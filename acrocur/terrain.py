@@ -227,7 +227,7 @@ def _check_layout(t: Terrain, where: str) -> None:
 # --- generating ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Reach:
-    """What a run's jumps can cross, from their measured motions (``traverse.py``): the
+    """What a run's jumps can cross, from their measured motions (``traverse.runways``): the
     widest gap (m) and the highest obstacle (m, over ``obstacle_width``) any one clears."""
 
     gap: float

@@ -13,7 +13,8 @@ from acrocur import terrain as T
 from acrocur.action import Action, Piece
 from acrocur.model import TERRAIN, compile_model
 from acrocur.simulator import Simulator
-from acrocur.traverse import BIN, MARGIN, Jump, _Controller
+from acrocur.traverse.jumps import BIN, Jump
+from acrocur.traverse.planner import MARGIN, Planner
 
 REACH = T.Reach(gap=1.2, obstacle=0.24, spacing=18.0)
 
@@ -132,7 +133,7 @@ def _jump(landing: float, apex: float = 0.8) -> Jump:
 
 
 def _planner(terrain, jumps, stride=0.37):
-    return _Controller(None, None, 1.4, {}, terrain=terrain, jumps=jumps, stride=stride, foot=0.3)
+    return Planner(None, None, 1.4, {}, terrain=terrain, jumps=jumps, stride=stride, foot=0.3)
 
 
 def test_the_planner_fires_a_jump_whose_landing_clears_the_gap_with_room():
@@ -140,15 +141,15 @@ def test_the_planner_fires_a_jump_whose_landing_clears_the_gap_with_room():
     short, long = _jump(1.5), _jump(2.0)
     p = _planner(course, [short, long])
     # from 9.5 m the short one lands in the gap, the long one with its heel 0.15 m past it
-    assert p._room(short, 9.5) < 0 and p._room(long, 9.5) == pytest.approx(
+    assert p.room(short, 9.5) < 0 and p.room(long, 9.5) == pytest.approx(
         0.15 - MARGIN, abs=1.5 * BIN
     )
-    assert p._best(9.5, course.gaps[0]) == (p._room(long, 9.5), long)
+    assert p.best(9.5, course.gaps[0]) == (p.room(long, 9.5), long)
     # a take-off whose toe is within MARGIN of the gap's edge leaves no room
-    assert p._room(long, 10.0 - 0.15 - MARGIN / 2) < 0
-    assert p._off_ground(10.5) == "in gap 1 at 10.00-11.20 m"
-    assert p._off_ground(9.9) == "in gap 1 at 10.00-11.20 m"  # its toe over the edge
-    assert p._off_ground(9.8) is None
+    assert p.room(long, 10.0 - 0.15 - MARGIN / 2) < 0
+    assert p.off_ground(10.5) == "in gap 1 at 10.00-11.20 m"
+    assert p.off_ground(9.9) == "in gap 1 at 10.00-11.20 m"  # its toe over the edge
+    assert p.off_ground(9.8) is None
 
 
 def test_the_planner_clears_an_obstacle_only_below_the_flight():
@@ -156,21 +157,21 @@ def test_the_planner_clears_an_obstacle_only_below_the_flight():
     low, high = _jump(2.0, apex=0.35), _jump(2.0, apex=0.9)
     p = _planner(course, [low, high])
     take_off = 10.1 - 1.0  # the obstacle under the flight's middle
-    assert p._room(low, take_off) < 0 < p._room(high, take_off)
+    assert p.room(low, take_off) < 0 < p.room(high, take_off)
 
 
 def test_the_planner_lines_a_jump_up_toward_the_take_offs_that_clear_a_feature():
     course = T.Terrain("t", 30.0, (T.Gap(10.0, 1.2),))
     gap = course.gaps[0]
     p = _planner(course, [_jump(2.0)])
-    window = p._take_offs(gap, spares=False)
+    window = p.take_offs(gap, spares=False)
     # from its landing's heel past the gap (about 9.45 m) to its toe short of it (about 9.75 m)
     assert 9.40 < window.min() < 9.55 and 9.65 < window.max() < 9.80
     assert np.allclose(np.diff(window), BIN)  # one range, every bin
     landings = [SimpleNamespace(foot_x=x) for x in (9.0, 9.3)]  # short of it: how far short
-    assert p._aim(landings, gap) == pytest.approx(window.min() - 9.3 - BIN / 2)
-    assert p._aim([SimpleNamespace(foot_x=9.6)], gap) == 0.0  # in it
-    assert p._aim([SimpleNamespace(foot_x=x) for x in (9.9, 10.3)], gap) == math.inf  # past it
+    assert p.aim(landings, gap) == pytest.approx(window.min() - 9.3 - BIN / 2)
+    assert p.aim([SimpleNamespace(foot_x=9.6)], gap) == 0.0  # in it
+    assert p.aim([SimpleNamespace(foot_x=x) for x in (9.9, 10.3)], gap) == math.inf  # past it
 
 
 def test_terrain_counts_its_features_as_a_sentence_says_them():
