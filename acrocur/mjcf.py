@@ -207,7 +207,7 @@ def _add_terrain(spec: mujoco.MjSpec, morph: Morphology, terrain: Terrain) -> No
 
     The ground stays the plane every skill was learned on. A gap is a dark pit ``PIT_DEPTH``
     deep in pictures, and the traversal fails a landing with any of its foot over one
-    (``traverse.py``). Not carved out of the ground: a ground of boxes would differ where they
+    (``traverse.control``). Not carved out of the ground: a ground of boxes would differ where they
     end from the one the jumps were rehearsed on, and the traversal's hops with it
     (docs/decisions.md)."""
     f = morph.contact.friction
