@@ -16,29 +16,8 @@ commands share. No command module imports this package, only ``root`` and those 
 Exit codes: 0 done, 1 an error (one line naming the bad thing), 2 a usage error.
 """
 
-from acrocur.cli.bodies import morphology
-from acrocur.cli.learning import learn
-from acrocur.cli.log import replay, sql
-from acrocur.cli.root import CONTEXT, FINITE, USER_ERRORS, Finite, Group, cli, run_argument
-from acrocur.cli.skills import perform, query, report
-from acrocur.cli.terrain import traverse
-from acrocur.cli.throughput import bench
+# Importing a command module registers its commands on the group.
+from acrocur.cli import bodies, learning, log, skills, terrain, throughput  # noqa: F401
+from acrocur.cli.root import cli
 
-__all__ = [
-    "CONTEXT",
-    "FINITE",
-    "USER_ERRORS",
-    "Finite",
-    "Group",
-    "bench",
-    "cli",
-    "learn",
-    "morphology",
-    "perform",
-    "query",
-    "replay",
-    "report",
-    "run_argument",
-    "sql",
-    "traverse",
-]
+__all__ = ["cli"]
