@@ -3,10 +3,11 @@
 Two forms. The **rule** (:func:`recovery_speed`), while the log holds no landing to learn from:
 the hop model's action at the speed nearest the landing's forward COM speed (m/s), so the first
 hop neither brakes nor pushes much. The **fitted recovery** (:class:`RecoveryModel`,
-:func:`fit`), from the log's landing states: before each skill after the flip, and a quarter into
-the flip's and hop-roll's explore. A flip lands at 2.5–3 m/s, hip bent far forward and still
-turning, far from any hop gait, so R is a short controller rather than one hop speed
-(docs/decisions.md):
+:func:`fit`), from the log's landing states: a quarter into the explore of each skill that
+lands a turn (flip, hop-flip, hop-roll), from its own landings; before that its trials take
+the R fitted before them, or fit one where there is none to take. A flip lands at 2.5–3 m/s,
+hip bent far forward and still turning, far from any hop gait, so R is a short controller
+rather than one hop speed (docs/decisions.md):
 
 1. ``TRANSITIONS`` fixed transition hops, by CMA-ES over landings, to stand the most hops after;
 2. the **catch**: the library's gait (``gaits.py``) nearest the landing after them, each hop

@@ -44,25 +44,31 @@ def fit(
     before it, whose Rs are taken over or start the search; ``seed``: (run seed, skill index);
     ``first_trial``: the first trial the R recovers. ``own``: the one fitted mid-search from
     the skill's own landings, which supersedes the one before it; that one, for a skill that
-    fits its own, is the latest R fitted before it, taken as it is. Whether there is one now
-    (none: no gait to recover onto)."""
+    fits its own, is an R fitted before it, taken as it is: the latest that is no other skill's
+    own, else the latest. Whether there is one now (none: no gait to recover onto)."""
     path = recovery_path(run_dir, skill.name, own=own)
     if path.is_file():
         return True
     # The Rs fitted before this one: taken over, or where the search may start
     # (recovery.fit scores them)
     earlier = [
-        p
+        (p, mine)
         for n in earlier_skills
-        for p in (recovery_path(run_dir, n), recovery_path(run_dir, n, own=True))
+        for p, mine in (
+            (recovery_path(run_dir, n), False),
+            (recovery_path(run_dir, n, own=True), True),
+        )
     ]
     if own:
-        earlier.append(recovery_path(run_dir, skill.name))
-    fitted = [skill_model.read(p, kind="recovery") for p in earlier if p.is_file()]
+        earlier.append((recovery_path(run_dir, skill.name), False))
+    kept = [(p, mine) for p, mine in earlier if p.is_file()]
+    fitted = [skill_model.read(p, kind="recovery") for p, _ in kept]
     if not own and skill.refits_recovery_at is not None and fitted:
-        # A skill that fits its own R part-way takes the latest R fitted before it until then:
-        # fitted now, its R would learn other skills' landings, as that one did.
-        model = dataclasses.replace(fitted[-1], first_trial=first_trial)
+        # A skill that fits its own R part-way takes an R fitted before it until then: fitted
+        # now, its R would learn other skills' landings, as that one did. The latest that is no
+        # other skill's own (where there is one): an own R learned that skill's landings alone.
+        shared = [m for m, (_, mine) in zip(fitted, kept, strict=True) if not mine]
+        model = dataclasses.replace((shared or fitted)[-1], first_trial=first_trial)
         skill_model.save(run_dir, model, name=path.stem)
         return True
     hop = skill_model.load(run_dir, "hop")
@@ -126,8 +132,8 @@ def recovery_landings(
     fewer successes: docs/decisions.md.)
 
     With ``turned`` (a skill's name), that skill's landings after a full turn instead, the
-    failed recoveries too: a skill's own R (flip, hop-roll), fitted to recover what the R
-    before it did not. With ``before``, only the trials with a smaller id."""
+    failed recoveries too: a skill's own R (flip, hop-flip, hop-roll), fitted to recover what
+    the R before it did not. With ``before``, only the trials with a smaller id."""
     which = " OR ".join(
         f"(e.skill = '{name}' AND l.landing = {k})" for name, k in SKILL_LANDING.items()
     )

@@ -13,7 +13,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import tomli_w
-from conftest import learn_small, load_script
+from conftest import full_turns_before, learn_small, load_script
 
 from acrocur import learning, report, run_folder, skill_model
 from acrocur.action import Action, Piece
@@ -710,42 +710,59 @@ def test_acrobatics_has_no_phase_to_run_by_hand(hop_flip_skill_run):
         learning.run_phase(hop_flip_skill_run, "acrobatics", "explore", trials=10)
 
 
-def test_hop_flip_recovers_with_a_recovery_fitted_from_the_flips_landing_states(
+def test_hop_flip_recovers_first_with_the_flips_own_recovery_then_with_its_own(
     c1, hop_flip_skill_run
 ):
-    """The recovery is fitted once, before hop-flip, from the flips' landings in the log, on
-    the hop model's gait library; every hop-flip trial carries it, and a held-out landing
-    hopped on again stands as long as the fit says."""
+    """Its first trials take the flip's own R as it is, on the hop model's gait library; a
+    quarter into its explore it fits its own from its full-turn landings, over its 5 recovery
+    hops, which the rest of its trials carry; a held-out landing hopped on again stands as long
+    as the fit says."""
     from acrocur import recovery
-    from acrocur.experience_log import read_context
+    from acrocur.experience_log import model_text, read_batches
     from acrocur.gaits import GaitLibrary
 
     run = hop_flip_skill_run
-    r = recovery.RecoveryModel.from_dict(
-        json.loads((run / "models" / "recovery-hop-flip.json").read_text())
-    )
+
+    def read(name):
+        text = (run / "models" / f"{name}.json").read_text()
+        return model_text(json.loads(text)), recovery.RecoveryModel.from_dict(json.loads(text))
+
+    before_text, before = read("recovery-hop-flip")
+    _, flip = read("recovery-flip-own")
+    own_text, own = read("recovery-hop-flip-own")
     library = GaitLibrary.from_dict(json.loads((run / "models" / "gaits.json").read_text()))
-    assert r.gaits.to_dict() == library.to_dict()
-    assert len(r.transitions) == recovery.TRANSITIONS
-    assert r.hops == recovery.FIT_HOPS  # not the flip's 5: a chain hops on for longer
+    assert own.gaits.to_dict() == before.gaits.to_dict() == library.to_dict()
     lo, hi = skill_model.load(run, "hop").verified
     assert lo - 0.1 <= library.speeds[0] and library.learned_top <= hi + 0.1
     assert library.speeds == sorted(library.speeds)
-    assert r.trial_ids and len(r.held_out) == len(r.trial_ids) // 2
-    flips = {
-        t
-        for (t,) in fetch(
-            run,
-            "SELECT trial_id FROM experiences WHERE skill = 'flip' AND abs(measures['turn']) > 5.4",
-        )
-    }
-    assert set(r.trial_ids) <= flips
-    ((digest,),) = fetch(run, "SELECT DISTINCT context FROM experiences WHERE skill = 'hop-flip'")
-    assert [n for n, _ in read_context(run, digest)] == ["hop", "flip", "recovery-hop-flip"]
+    # the R before is the flip's own, taken as it is, not fitted again on the flips' landings
+    assert [a.to_list() for a in before.transitions] == [a.to_list() for a in flip.transitions]
+    assert before.trial_ids == flip.trial_ids and before.held_out == flip.held_out
+    hop_flips = [
+        (s, o)
+        for specs, outs in read_batches(run).values()
+        for s, o in zip(specs, outs, strict=True)
+        if s.skill == "hop-flip"
+    ]
+    assert before.first_trial == min(s.trial_id for s, _ in hop_flips)
+    # its own: on its full-turn landings before it, failed recoveries too, over 5 hops
+    first = own.first_trial
+    explore = [s for s, _ in hop_flips if s.phase == "explore"]
+    assert any(s.trial_id < first for s in explore) and any(s.trial_id >= first for s in explore)
+    assert len(own.trial_ids) >= recovery.MIN_FIT_LANDINGS
+    assert set(own.trial_ids) <= full_turns_before(hop_flips, first)
+    assert len(own.transitions) == recovery.TRANSITIONS and own.hops == RECOVERY_HOPS
+    assert len(own.held_out) == len(own.trial_ids) // 2
+    # each trial carries the one R its recovery hops used
+    for s, _ in hop_flips:
+        assert [n for n, _ in s.context] == ["hop", "flip", "recovery-hop-flip"]
+        carried = dict(s.context)["recovery-hop-flip"]
+        assert carried == (own_text if s.trial_id >= first else before_text), s.trial_id
     # the first held-out landing, hopped on again
-    (landing,) = [L for L in read_trial(run, r.trial_ids[1])[1].landings if L.index == 1]
+    k = 1 + PRE_HOPS  # the landing that ends a hop-flip's own stage
+    (landing,) = [L for L in read_trial(run, own.trial_ids[1])[1].landings if L.index == k]
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
-    assert recovery.hops_stood(sim, r, landing.state) == r.held_out[0]
+    assert recovery.hops_stood(sim, own, landing.state, own.hops) == own.held_out[0]
     # a success's R(s) is the speed of the gait its recovery caught
     caught = fetch(
         run,
@@ -957,10 +974,15 @@ def test_the_hops_before_a_hop_flip_are_hops_at_its_speed(hop_flip_skill_run):
         f"WHERE skill = 'hop-flip' AND landings >= {PRE_HOPS}",
     )
     assert len(rows) > 100
-    errors = np.array([abs(approach - asked) for asked, approach in rows])
-    # (a speed between two gaits hops on their blend, which may be no gait: this small run's
-    # hops asked at 0.31-0.39 m/s, between gaits of far-apart actions, reached 0.35-0.59)
-    assert np.median(errors) < 0.05 and np.quantile(errors, 0.9) < 0.1
+    asked, approach = np.array(rows).T
+    errors = np.abs(approach - asked)
+    assert np.median(errors) < 0.05
+    # On the library's own gaits the hops hold the speed asked. A speed between two gaits hops
+    # on their blend, which may be no gait: this small run's hops asked at 0.3-0.4 and
+    # 0.5-0.7 m/s, between gaits of far-apart actions, came up to 0.17 m/s off.
+    speeds = json.loads((hop_flip_skill_run / "models" / "gaits.json").read_text())["speeds"]
+    on_gait = np.abs(asked[:, None] - np.array(speeds)[None, :]).min(axis=1) <= 0.01
+    assert on_gait.sum() > 50 and np.quantile(errors[on_gait], 0.9) < 0.05
 
 
 def test_acrobatics_runs_on_the_chained_skills_that_have_a_verified_range(c1):

@@ -71,8 +71,8 @@ class Skill(ABC):
     fits_recovery: ClassVar[bool] = False
     # Share of its explore after which an R is fitted from its own landings so far, for the
     # rest of its trials (the flip: no landing of a skill is in the log before it; the
-    # hop-roll: its landings are unlike those of the skills before it, whose latest R its
-    # first trials take); None: never.
+    # hop-flip and hop-roll: their landings are unlike those of the skills before them, an R of
+    # which their first trials take); None: never.
     refits_recovery_at: ClassVar[float | None] = None
     # The skills whose fitted R its trials use (a hop-flip: its own; acrobatics: the chained).
     recovery_skills: ClassVar[tuple[str, ...]] = ()

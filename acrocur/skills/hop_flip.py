@@ -30,6 +30,9 @@ class HopFlip(FromHop):
     # the successes scatter about a line through their length, wider than a tenth of any height
     # box they could verify; so a request gives the speed and the length (docs/decisions.md).
     follows = ("height",)
+    # Its own R a quarter into its explore, as the flip and the hop-roll fit theirs: a hop-flip
+    # lands unlike the flip whose R its first trials take.
+    refits_recovery_at = 0.25
 
     @property
     def space(self) -> ActionSpace:
