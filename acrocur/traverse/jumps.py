@@ -43,6 +43,12 @@ class Jump:
     works: list[bool] = field(default_factory=list)
 
     @property
+    def end(self) -> float:
+        """m from the take-off: the far edge of the ground its motion passes over, the landing
+        and the recovery's hops included (a recovery may settle back behind its landing)."""
+        return self.start + len(self.low) * BIN
+
+    @property
     def share(self) -> float:
         """The share of its rehearsals that succeeded."""
         return float(np.mean(self.works)) if self.works else 0.0

@@ -95,7 +95,7 @@ class Planner(Control):
         room = math.inf
         for f in self.terrain.features:
             a, b = f.start - x, f.end - x  # in the jump's coordinates
-            if b < jump.start - MARGIN or a > jump.settled + MARGIN:
+            if b < jump.start - MARGIN or a > jump.end + MARGIN:
                 continue
             height = getattr(f, "height", 0.0)
             need = height + CLEARANCE if height else CONTACT

@@ -73,7 +73,7 @@ class Runway:
             lambda h: Terrain("reach", 100.0, obstacles=(Obstacle(50.0, width, h),)), self, 0.02
         )
         run_up = (HOLD + LINE_HOPS) * self.stride + 1.0
-        spacing = max((j.settled for j in self.jumps), default=0.0) + run_up
+        spacing = max((j.end for j in self.jumps), default=0.0) + run_up
         return Reach(round(gap, 2), round(obstacle, 2), width, spacing=round(spacing, 1))
 
     def planner(self, terrain: Terrain, start=None, *, lookahead: bool = False) -> Planner:
