@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import learn_small
@@ -160,3 +161,24 @@ def test_replay_names_a_traversal_rather_than_re_running_it(jumping_run, runway)
     trial = traverse.log(jumping_run, traverse.run(runway, terrain.Terrain("flat", 5.0)))
     out = CliRunner().invoke(cli, ["replay", str(jumping_run), str(trial)])
     assert out.exit_code == 1 and f"trial {trial} is a traversal" in out.output
+
+
+def test_a_jump_that_settles_back_behind_its_landing_is_checked_to_its_far_edge():
+    """A recovery may settle behind the landing (a hop back): ground the figure comes down on
+    beyond where it settled is still ground it needs, so a gap there refuses the jump."""
+    from types import SimpleNamespace
+
+    from acrocur.traverse.planner import MARGIN, Planner
+
+    start, n = -0.2, 65  # bins of BIN m: the motion spans -0.2 to 1.1 m
+    xs = start + (np.arange(n) + 0.5) * traverse.BIN
+    on_ground = (xs < 0.1) | ((xs > 0.85) & (xs < 1.1))  # the take-off, the landing, the hop back
+    low = [0.0 if g else 1.0 for g in on_ground]
+    jump = traverse.Jump("hop-flip", 1, {}, [], start, low, landing=1.0, settled=0.9)
+    assert jump.end == pytest.approx(start + n * traverse.BIN)
+    gap = terrain.Gap(1.02, 0.06)  # past settled + MARGIN, under the landing's foot
+    assert gap.start > jump.settled + MARGIN
+    planner = SimpleNamespace(terrain=terrain.Terrain("moat", 20.0, gaps=(gap,)))
+    assert Planner.room(planner, jump, 0.0) < 0
+    clear = SimpleNamespace(terrain=terrain.Terrain("flat", 20.0))
+    assert Planner.room(clear, jump, 0.0) == float("inf")
