@@ -138,8 +138,8 @@ def paper_cell(name: str) -> str:
 
 def terrain_table(terrains: list[dict]) -> list[str]:
     out = [
-        "`scripts/terrain_rates.py RUN --n N` (seeds 1..N per difficulty), with and without the",
-        "lookahead:",
+        '`scripts/terrain_rates.py RUN --n N` (seeds 1..N per difficulty); planner "lookahead"',
+        'foresees each jump, "rehearsals alone" is `--no-lookahead`:',
         "",
         "| run | planner | reach: gap, obstacle, m | easy | medium | hard |",
         "|---|---|---|---|---|---|",
