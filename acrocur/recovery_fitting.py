@@ -49,26 +49,22 @@ def fit(
     path = recovery_path(run_dir, skill.name, own=own)
     if path.is_file():
         return True
-    # The Rs fitted before this one: taken over, or where the search may start
-    # (recovery.fit scores them)
+    # The Rs fitted before this one, each with whether it is a skill's own: taken over, or
+    # where the search may start (recovery.fit scores them)
     earlier = [
-        (p, mine)
+        (recovery_path(run_dir, n, own=mine), mine)
         for n in earlier_skills
-        for p, mine in (
-            (recovery_path(run_dir, n), False),
-            (recovery_path(run_dir, n, own=True), True),
-        )
+        for mine in (False, True)
     ]
     if own:
         earlier.append((recovery_path(run_dir, skill.name), False))
-    kept = [(p, mine) for p, mine in earlier if p.is_file()]
-    fitted = [skill_model.read(p, kind="recovery") for p, _ in kept]
+    fitted = [(skill_model.read(p, kind="recovery"), mine) for p, mine in earlier if p.is_file()]
     if not own and skill.refits_recovery_at is not None and fitted:
         # A skill that fits its own R part-way takes an R fitted before it until then: fitted
         # now, its R would learn other skills' landings, as that one did. The latest that is no
         # other skill's own (where there is one): an own R learned that skill's landings alone.
-        shared = [m for m, (_, mine) in zip(fitted, kept, strict=True) if not mine]
-        model = dataclasses.replace((shared or fitted)[-1], first_trial=first_trial)
+        taken = [m for m, mine in fitted if not mine] or [m for m, _ in fitted]
+        model = dataclasses.replace(taken[-1], first_trial=first_trial)
         skill_model.save(run_dir, model, name=path.stem)
         return True
     hop = skill_model.load(run_dir, "hop")
@@ -85,7 +81,7 @@ def fit(
         (lo + hi) / 2,
         recovery_landings(run_dir) if landings is None else landings,
         seed=(*seed, RECOVERY_FIT_SEED),
-        starts=[m.transitions for m in fitted],
+        starts=[m.transitions for m, _ in fitted],
         hops=hops,
         progress=lambda g, n, s: progress(f"recovery {g}/{n}"),
     )
