@@ -13,6 +13,7 @@ falls, as the explore phase sees them) is measured three ways, each the median o
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -35,18 +36,20 @@ BLOCK = 16  # trials per turn of one worker against all
 
 @dataclass(frozen=True)
 class Recording:
-    """One trial's physics: where it started and the hip controls from each step on."""
+    """One trial's physics: where it started, the hip controls from each step on, and the
+    landings' shorter steps."""
 
     qpos: tuple[float, ...]
     qvel: tuple[float, ...]
     controls: tuple[tuple[int, float, float, float], ...]  # (step, kp, theta, kd)
+    touchdowns: tuple[tuple[int, float], ...]  # (step, s): the step-th step lasted s
     steps: int
 
     @classmethod
     def of(cls, start: tuple, ep) -> Recording:
         """From one entry of ``Simulator.recorder``: ((qpos, qvel) at the start, episode)."""
         qpos, qvel = start
-        return cls(tuple(qpos), tuple(qvel), tuple(ep.controls), ep.steps)
+        return cls(tuple(qpos), tuple(qvel), tuple(ep.controls), tuple(ep.touchdowns), ep.steps)
 
 
 def bench_specs(morph: Morphology, skill_name: str, n: int, seed: int = 0) -> list[TrialSpec]:
@@ -75,15 +78,24 @@ def record(morph: Morphology, timestep: float, specs: list[TrialSpec]) -> list[R
 
 def _replay_raw(sim: Simulator, rec: Recording) -> None:
     """Bare stepping through one recording: reset to its start, then ``mj_step`` in C from one
-    control change to the next."""
+    control change or landing to the next, each landing's step over its own length."""
     m, d, ph = sim.model, sim.physics.data, sim.physics
     mujoco.mj_resetData(m, d)
     d.qpos[:] = rec.qpos
     d.qvel[:] = rec.qvel
     mujoco.mj_forward(m, d)
-    marks = [c[0] for c in rec.controls[1:]] + [rec.steps]
-    for (start, kp, theta, kd), end in zip(rec.controls, marks, strict=True):
-        ph.set_pd(kp, theta, kd)
+    dt = m.opt.timestep
+    strikes = dict(rec.touchdowns)
+    marks = sorted({c[0] for c in rec.controls} | {s - 1 for s in strikes} | {rec.steps})
+    controls = {c[0]: c[1:] for c in rec.controls}
+    for start, end in itertools.pairwise(marks):
+        if start in controls:
+            ph.set_pd(*controls[start])
+        if start + 1 in strikes:  # this step ends at a landing's touchdown
+            m.opt.timestep = strikes[start + 1]
+            mujoco.mj_step(m, d)
+            m.opt.timestep = dt
+            start += 1
         if end > start:
             mujoco.mj_step(m, d, nstep=end - start)
 

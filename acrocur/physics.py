@@ -263,6 +263,23 @@ class Physics:
                 rate = (z - h.item(base + 3 * ((cursor - 1) % n) + 2)) / self._timestep
         return lowest - self._foot_radius, rate
 
+    def sole_height(self) -> float:
+        """m: the foot's lowest point above z = 0 at the current qpos (kinematics computed)."""
+        mujoco.mj_kinematics(self.model, self.data)
+        return float(self.data.site_xpos[self._sites[3:5], 2].min()) - self._foot_radius
+
+    def foot_depth(self) -> float:
+        """m: how deep the foot is in the ground at the current qpos (0: not touching)."""
+        m, d = self.model, self.data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        depth = 0.0
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if self._foot_geom in (c.geom1, c.geom2):
+                depth = max(depth, -float(c.dist))
+        return depth
+
     def recent_heights(self, k: int) -> np.ndarray:
         """``(k,)`` highest point of the figure over the last k steps."""
         zs = np.stack([self._recent(adr, 3, k)[:, 2] for adr in self._height_hist], axis=1)

@@ -19,6 +19,7 @@ from acrocur import experience_log, morphology, run_folder
 from acrocur.morphology import Morphology
 from acrocur.run_folder import RunError
 from acrocur.runner import TrialEvaluator
+from acrocur.simulator import Frames
 from acrocur.trial import TrialOutcome, TrialSpec
 
 
@@ -28,6 +29,11 @@ class Motion:
 
     times: np.ndarray  # (n,) s
     qpos: np.ndarray  # (n, nq) the model's generalized positions (m, rad)
+
+    @classmethod
+    def of(cls, frames: Frames) -> Motion:
+        """From an observer's frames of (time, qpos)."""
+        return cls(np.array([t for t, _ in frames.frames]), np.array([q for _, q in frames.frames]))
 
     @property
     def duration(self) -> float:
@@ -52,18 +58,11 @@ def simulate(
     """Run one trial; with ``record``, keep its motion (on the reference stepper, which gives
     the same trial as the chunked one)."""
     evaluator = TrialEvaluator(morph, timestep)
-    times: list[float] = []
-    qpos: list[np.ndarray] = []
+    frames = Frames(lambda d: (d.time, d.qpos.copy()))
     if record:
-
-        def observe(d) -> None:
-            times.append(d.time)
-            qpos.append(d.qpos.copy())
-
-        evaluator.sim.observer = observe
+        evaluator.sim.observer = frames
     outcome = evaluator.evaluate(spec)
-    motion = Motion(np.array(times), np.array(qpos)) if record else None
-    return outcome, motion
+    return outcome, Motion.of(frames) if record else None
 
 
 def replay(

@@ -5,7 +5,8 @@ reference, one ``mj_step`` at a time, and the chunked one, MuJoCo stepping in C 
 boundaries (whole physics steps, ``round(duration / timestep)``), events read from the sensors'
 history. An *event* is one of
 
-- a **landing**: the foot touches the world after ``min_flight`` s of flight (less: a rocking foot);
+- a **landing**: the foot touches the world after ``min_flight`` s of flight (less: a rocking foot),
+  at the instant it reaches the ground, between steps (:meth:`Loop._touchdown`);
 - a **fall**: the leg touches the world, or the body does where the skill does not allow it;
 - **no landing**: ``max_stage_time`` s since the last action without a landing;
 - **divergence**: a NaN, infinite or huge value, or a speed beyond ``MAX_SPEED`` (m/s, rad/s).
@@ -17,6 +18,7 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -46,6 +48,7 @@ MIN_CHUNK = 8  # shortest chunk of the chunked stepper, steps
 # Of the free-fall time to touchdown, the share a flight chunk runs: a chunk that runs past the
 # landing wastes its steps after it, one that stops short costs one more chunk.
 TOUCHDOWN_SHARE = 0.6
+TOUCHDOWN_LEAST = 0.01  # of a step: the shortest a landing's strike step is done again over
 
 # What ended an episode. "done": the controller asked for no further action.
 DONE, FALL_LEG, FALL_BODY, NO_LANDING, DIVERGED = (
@@ -62,7 +65,7 @@ class Landing:
     """One landing: the state when the foot struck, and the flight that led to it."""
 
     index: int  # 1 for the first landing of the episode
-    step: int  # physics step of the strike
+    step: int  # physics steps before the landing state (the last one a strike's share)
     state: FigureState
     takeoff_time: float  # s, start of the flight
     takeoff_foot_x: float  # m, foot x at take-off
@@ -82,12 +85,28 @@ class Episode:
     # (step, kp, theta, kd) at every change of the hip controls: enough to replay the episode's
     # physics as bare mj_step calls (acrocur bench)
     controls: list[tuple[int, float, float, float]] = field(default_factory=list)
+    # (step, s) of every landing: the step-th physics step lasted s, up to the touchdown
+    touchdowns: list[tuple[int, float]] = field(default_factory=list)
     # actions (0-based) in which the body touched the ground where it was allowed (a roll)
     body_touched: set[int] = field(default_factory=set)
 
     @property
     def completed(self) -> bool:
         return self.reason == DONE
+
+
+class Frames:
+    """An observer (``Simulator.observer``) keeping ``frame(data)`` of the state after every
+    step: ``frames[k]`` after k steps. A landing undoes the steps past its touchdown, so a step
+    seen again replaces its frame and drops those after it."""
+
+    def __init__(self, frame: Callable[[mujoco.MjData], Any]):
+        self.frame = frame
+        self.frames: list = []
+
+    def __call__(self, step: int, d: mujoco.MjData) -> None:
+        del self.frames[step:]
+        self.frames.append(self.frame(d))
 
 
 # controller(landing or None at the start, number of actions emitted so far) -> next action
@@ -113,9 +132,10 @@ class Simulator:
         self.stepper = stepper
         # When a list: every episode run is appended with its start (qpos, qvel) (for bench).
         self.recorder: list | None = None
-        # When set: called with the MjData at the start and after every step (for pictures and
-        # videos); episodes then run on the reference stepper, which gives the same ones.
-        self.observer: Callable[[mujoco.MjData], None] | None = None
+        # When set: called with (steps taken, MjData) at the start and after every step (for
+        # pictures and videos; see Frames); episodes then run on the reference stepper, which
+        # gives the same ones.
+        self.observer: Callable[[int, mujoco.MjData], None] | None = None
         self.terrain = terrain
         self.model = compile_model(morph, timestep=timestep, terrain=terrain)
         self.physics = Physics(self.model)
@@ -176,7 +196,7 @@ class Simulator:
             start = (d.qpos.copy(), d.qvel.copy())
         loop = Loop(self, controller, allow_body_contact, track_height)
         if self.observer is not None:
-            self.observer(self.physics.data)
+            self.observer(0, self.physics.data)
             loop.run_reference()
         elif (stepper or self.stepper) == REFERENCE:
             loop.run_reference()
@@ -222,6 +242,7 @@ class Loop:
         self.max_stage = sim.steps_of(MAX_STAGE_TIME)
         self.ep = Episode(start=self.ph.state())
         self.step = 0
+        self.base = (0, self.ep.start.time)  # (step, s): since the last landing, steps are whole
         self.air = 0  # consecutive steps without any contact
         self.takeoff_step, self.takeoff_foot_x = 0, self.ep.start.foot_x
         self.peak = -math.inf
@@ -245,8 +266,8 @@ class Loop:
     def _finish(self, reason: str) -> None:
         self.ep.reason = reason
         self.ep.steps = self.step
-        self.ep.time = self.step * self.sim.timestep
         self.ep.end = self.ph.state()
+        self.ep.time = self.ep.end.time - self.ep.start.time
         self.finished = True
 
     def _apply_pieces(self) -> None:
@@ -295,17 +316,54 @@ class Loop:
         if reason is not None:
             self._finish(reason)
 
+    def _touchdown(self) -> None:
+        """Move the landing to the instant the foot reaches the ground. The strike is seen in
+        the step after the state first in contact (sensors read a step's start); from the state
+        before that one, the step is done again over the share of a step that brings the foot
+        to the ground (its depth in the contact state, the sole's fall between the two, linear).
+        A landing then falls between whole steps and the action after it starts there: the map
+        from one landing to the next has no jumps of a whole step. Two steps are undone, one
+        is done: the episode counts one step less, and its controls are those of that step."""
+        ph, m, d, dt = self.ph, self.m, self.d, self.sim.timestep
+        t = d.time
+        ph.rewind(0, t - dt)  # the first state in contact
+        depth = ph.foot_depth()
+        low = ph.sole_height()
+        ph.rewind(0, t - 2 * dt)  # the last in flight
+        fall = ph.sole_height() - low
+        share = (fall - depth) / fall if fall > 0.0 and depth > 0.0 else 1.0
+        self.step -= 1
+        controls = self.ep.controls
+        if controls[-1][0] >= self.step:  # set for the last step undone: back to the one before
+            controls.pop()
+            ph.set_pd(*controls[-1][1:])
+        m.opt.timestep = strike = min(1.0, max(TOUCHDOWN_LEAST, share)) * dt
+        try:
+            mujoco.mj_step(m, d)
+        finally:
+            m.opt.timestep = dt
+        self.ep.touchdowns.append((self.step, strike))
+        self.base = (self.step, d.time)
+        if self.sim.observer is not None:
+            self.sim.observer(self.step, d)
+
     def _land(self) -> None:
+        takeoff_time = self._time_of(self.takeoff_step)
+        self._touchdown()
         landing = Landing(
             index=len(self.ep.landings) + 1,
             step=self.step,
             state=self.ph.state(),
-            takeoff_time=self.takeoff_step * self.sim.timestep,
+            takeoff_time=takeoff_time,
             takeoff_foot_x=self.takeoff_foot_x,
             peak_height=self.peak if self.track_height else None,
         )
         self.ep.landings.append(landing)
         self._begin(self.controller(landing, self.emitted), self.step)
+
+    def _time_of(self, step: int) -> float:
+        """s: the time after ``step`` steps, a step since the last landing (or the start)."""
+        return self.base[1] + (step - self.base[0]) * self.sim.timestep
 
     def _limit(self) -> str | None:
         """NO_LANDING or DIVERGED where this step hits a limit (the state is this step's)."""
@@ -326,7 +384,7 @@ class Loop:
         mujoco.mj_step(self.m, self.d)
         self.step += 1
         if self.sim.observer is not None:
-            self.sim.observer(self.d)
+            self.sim.observer(self.step, self.d)
         if ph.bad_states() != self.bad_states:
             self._finish(DIVERGED)  # MuJoCo found a bad state in this step (and reset it)
             return

@@ -240,13 +240,14 @@ def test_the_outcome_spread_runs_small_changes_of_logged_rolls_again(hop_roll_ru
 
 def test_an_achieve_still_searching_a_share_in_fits_its_own_recovery_there(tmp_path, monkeypatch):
     """With the share at 5 % the hop-roll's achieve is still searching when it comes (on seed
-    2 its achieve runs 97 trials; on seed 3, 49, and it succeeds before 8 rolls turned fully):
-    its own R is fitted there from its full-turn landings, the rest of the achieve and the
-    whole explore recover with it, and none is fitted again."""
+    3 its achieve runs 273 trials, and its own R is fitted after 49; on seed 2 the achieve
+    succeeds before enough rolls turned fully): its own R is fitted there from its full-turn
+    landings, the rest of the achieve and the whole explore recover with it, and none is
+    fitted again."""
     from acrocur.skills.hop_roll import HopRoll
 
     monkeypatch.setattr(HopRoll, "refits_recovery_at", 0.05)
-    run = learn_small(tmp_path / "early", **{**PLAN, "seed": 2})
+    run = learn_small(tmp_path / "early", **{**PLAN, "seed": 3})
     own_text, own = _recovery(run, own=True)
     rolls = _rolls(run)
     achieve = [s for s, _ in rolls if s.phase == "achieve"]

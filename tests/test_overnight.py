@@ -306,7 +306,9 @@ def test_a_raised_budget_goes_on_from_the_log(runner, learned_run, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(learned_run, run)
     time.sleep(2.0)  # the night between: not part of the run's wall time
+    t0 = time.monotonic()
     result = runner.invoke(cli, ["learn", str(run), "--trials", "400"])
+    round_s = time.monotonic() - t0
     assert result.exit_code == 0, result.output
     grown = rows(run)
     assert grown[:240] == rows(learned_run)  # the first round is untouched
@@ -318,11 +320,11 @@ def test_a_raised_budget_goes_on_from_the_log(runner, learned_run, tmp_path):
     report = json.loads(result.output)
     hop = report["skills"]["hop"]
     assert sum(hop["trials"].values()) == 400
-    ((first, last),) = duckdb.sql(
-        f"SELECT min(created_at), max(created_at) FROM '{run}/experiences/*/*.parquet'"
-    ).fetchall()
-    assert 0 < report["wall_s"] < (last - first).total_seconds() - 2.0
-    assert hop["trials"]["achieve"] == 1  # the second round explores from the successes
+    before = json.loads(runner.invoke(cli, ["report", str(learned_run), "--json"]).output)
+    # the wall time grows by the second round's alone, not by the night before it
+    assert 0 < report["wall_s"] - before["wall_s"] < round_s
+    # the second round explores from the first's successes: no achieve trial more
+    assert hop["trials"]["achieve"] == before["skills"]["hop"]["trials"]["achieve"]
     # the same raise made by another command on the same log gives the same rows
     again = tmp_path / "again"
     shutil.copytree(learned_run, again)
@@ -345,8 +347,10 @@ def test_a_diverging_trial_is_a_failed_trial_and_the_run_goes_on(c1):
     bad = runner.run(specs[:1])[0]
     assert not bad.success and bad.failure.startswith("diverged"), bad.failure
     sim._rest = (q, v)
-    good = runner.run(specs[1:])[0]  # the same simulator, after the divergence
-    assert good.success, good.failure
+    after = runner.run(specs[1:])[0]  # the same simulator, after the divergence
+    fresh = SerialRunner(c1, 0.0005).run(specs[1:])[0]
+    same = lambda o: (o.success, o.failure, o.steps, o.sim_time, o.landings)  # noqa: E731
+    assert same(after) == same(fresh) and not (after.failure or "").startswith("diverged")
 
 
 def test_a_resume_follows_the_curriculum_the_run_was_started_with(runner, learned_run, tmp_path):

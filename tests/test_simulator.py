@@ -6,7 +6,7 @@ import pytest
 
 from acrocur import mjcf
 from acrocur.action import Action, Piece
-from acrocur.simulator import DIVERGED, DONE, FALL_BODY, NO_LANDING, Simulator
+from acrocur.simulator import DIVERGED, DONE, FALL_BODY, NO_LANDING, Frames, Simulator
 from acrocur.skills import make_skill
 
 
@@ -148,3 +148,46 @@ def test_a_bad_state_is_a_divergence_at_the_step_mujoco_finds_it_in_both_stepper
     ref, fast = episodes
     assert ref.reason == DIVERGED and ref.steps == 1
     assert (fast.reason, fast.steps, fast.end) == (ref.reason, ref.steps, ref.end)
+
+
+def test_a_landing_is_the_instant_the_foot_reaches_the_ground(sim, c1):
+    """Dropped from heights a hundredth of a step's fall apart, the figure lands at times that
+    move with the height, not by whole steps, and each landing state has its foot touching
+    the ground, not in it."""
+    hold = Action((Piece(0.0, 0.0, 300.0),))
+    q0, v0 = sim.rest_state()
+    fall_per_step = 2.0 * mjcf.DEFAULT_TIMESTEP  # m: about 2 m/s at a 0.2 m drop
+    times, depths = [], []
+    for i in range(6):
+        q = q0.copy()
+        q[1] += 0.2 + 0.01 * i * fall_per_step
+        sim.reset(q, v0)
+        ep = sim.run(lambda landing, k: hold if k < 1 else None)
+        assert ep.reason == DONE and len(ep.landings) == 1
+        times.append(ep.landings[0].state.time)
+        sim.reset(ep.landings[0].state.qpos, ep.landings[0].state.qvel)
+        depths.append(sim.physics.foot_depth())
+    steps = np.diff(times) / mjcf.DEFAULT_TIMESTEP
+    assert (steps > 0).all() and (steps < 0.05).all(), steps  # a hundredth of a step each
+    assert max(depths) < 1e-5  # m
+
+
+def test_an_observer_sees_each_step_kept_once_and_the_landings_among_them(sim, c1):
+    """A landing undoes the steps past its touchdown; the frames kept are then one per step
+    the episode counts, in time order, each landing's state among them and the end last."""
+    seed = make_skill("hop", c1).seed_action()
+    frames = Frames(lambda d: (d.time, d.qpos.copy()))
+    sim.observer = frames
+    try:
+        ep = _run(sim, seed, n=4)
+    finally:
+        sim.observer = None
+    assert ep.completed and len(ep.landings) == 4
+    times = np.array([t for t, _ in frames.frames])
+    assert len(frames.frames) == ep.steps + 1 and (np.diff(times) > 0).all()
+    for L in ep.landings:
+        t, q = frames.frames[L.step]
+        assert t == L.state.time and tuple(q) == L.state.qpos
+    assert [s for s, _ in ep.touchdowns] == [L.step for L in ep.landings]
+    assert ep.time == pytest.approx(times[-1] - times[0])
+    np.testing.assert_array_equal(frames.frames[-1][1], ep.end.qpos)

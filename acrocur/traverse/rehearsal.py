@@ -19,7 +19,7 @@ from acrocur import mjcf as names
 from acrocur.action import Action
 from acrocur.gaits import GaitLibrary
 from acrocur.recovery import RecoveryModel
-from acrocur.simulator import Landing, Simulator
+from acrocur.simulator import Frames, Landing, Simulator
 from acrocur.terrain import Terrain
 from acrocur.traverse.control import Control
 from acrocur.traverse.jumps import BIN, Jump
@@ -62,7 +62,7 @@ class RehearsalControl(Control):
         return None if self.held >= hops else self.cruise_hop(landing.state)
 
 
-class _Lowest:
+class _Lowest(Frames):
     """An observer keeping, for every step, the x and lowest z of the figure's capsules at a
     few points along each (its lowest point is at one of its ends; the points between give the
     ground it passes over)."""
@@ -82,10 +82,7 @@ class _Lowest:
         ]
         self.ids = np.array(ids)
         self.radius = m.site_size[self.ids, 0]
-        self.frames: list[np.ndarray] = []
-
-    def __call__(self, d: mujoco.MjData) -> None:
-        self.frames.append(d.site_xpos[self.ids][:, [0, 2]].copy())
+        super().__init__(lambda d: d.site_xpos[self.ids][:, [0, 2]].copy())
 
     def points(self, first: int, last: int) -> tuple[np.ndarray, np.ndarray]:
         """(x, lowest z) of the sampled points of the capsules, steps first..last."""

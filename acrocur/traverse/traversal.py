@@ -14,14 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import mujoco
-import numpy as np
-
 from acrocur.action import Action
 from acrocur.experience_log import TRAVERSE, append_apart
 from acrocur.replay import Motion
 from acrocur.run_folder import RunError
-from acrocur.simulator import Episode, Simulator
+from acrocur.simulator import Episode, Frames, Simulator
 from acrocur.terrain import Terrain
 from acrocur.traverse.planner import Planner
 from acrocur.traverse.runways import Runway
@@ -62,15 +59,9 @@ def run(
     sim = Simulator(way.morph, timestep=way.timestep, terrain=terrain)
     sim.reset(*way.gaits.landing_pose(sim, way.cruise))
     control = way.planner(terrain, sim.physics.state(), lookahead=lookahead)
-    times: list[float] = []
-    qpos: list[np.ndarray] = []
+    frames = Frames(lambda d: (d.time, d.qpos.copy()))
     if record:
-
-        def observe(d: mujoco.MjData) -> None:
-            times.append(d.time)
-            qpos.append(d.qpos.copy())
-
-        sim.observer = observe
+        sim.observer = frames
     ep = sim.run(control, allow_body_contact=control.body_allowed, track_height=True)
     failure = control.failure
     if failure is None and not ep.completed:
@@ -135,7 +126,7 @@ def run(
         ep.time,
         ep.steps,
     )
-    motion = Motion(np.array(times), np.array(qpos)) if record else None
+    motion = Motion.of(frames) if record else None
     windows, captions = [], []
     for i, f in enumerate(control.fired, start=1):
         end = f.landing.state.time + 1.0 if f.landing is not None else ep.time
