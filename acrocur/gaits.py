@@ -9,7 +9,8 @@ LQR gain K of (A, B) gives the hop that pulls a landing back: p = p* − K (e �
 The library has one gait every ``GRID`` m/s: the hop model's own over its verified range
 (settled from rest, or solved near where they got to), gaps continued from a neighbour, and
 faster ones by continuation up to ``FAST_TOP``, since a flip lands faster (2.5–3 m/s) than any
-hop the hop skill learns (docs/decisions.md).
+hop the hop skill learns. Every gait holds itself and lands on its neighbours' landings, as a
+ramp needs (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ GRID = 0.1  # m/s between the library's gaits
 MIN_STEP = GRID / 4  # m/s: the continuation's smallest step before it gives up
 FAST_TOP = 3.0  # m/s: the continuation stops here
 SETTLE_HOPS = 30  # hops from rest after which a learned gait's landing is its fixed point
-# Finite-difference steps. Not smaller: a landing falls on a whole physics step, so the map jumps
-# (about 0.01 m/s, 0.01-0.1 rad/s) when the landing moves by one, and smaller steps see the jumps.
+# Finite-difference steps, chosen when a landing fell on a whole physics step and the map jumped
+# (about 0.01 m/s, 0.01-0.1 rad/s) when it moved by one; kept, since the gaits they give hold.
 STATE_STEP = np.array([0.01, 0.01, 0.02, 0.02, 0.06, 0.06])  # rad, rad, m/s, m/s, rad/s, rad/s
 PARAM_STEP = np.array([0.002, 0.01, 0.02, 0.002, 0.01, 0.02, 0.01, 0.02])  # s, rad, log N·m/rad
 STATE_SCALE = np.array([0.05, 0.05, 0.1, 0.1, 0.5, 0.5])  # LQR: the deviations weighed alike
@@ -44,6 +45,13 @@ PARAM_PULL = 0.03  # weight of staying near the previous gait's action (the acti
 # parameters for 6 state equations and one of speed)
 SOLVE_ITERATIONS = 25
 FIXED_POINT_TOLERANCE = 0.02  # largest |e' − e| (state units) a solved gait may keep
+SPEED_TOLERANCE = 0.02  # m/s: largest error of a solved gait's speed
+# A gait is kept where its feedback holds it, and a neighbour where hops on it from the other's
+# landing reach it: a ramp steps from gait to gait, and a fixed point whose gain fails in the
+# real map (found on seed 1: two of 24) or a neighbour on another branch of fixed points (the
+# learned gaits are solved each on its own) dropped most speed changes across it.
+LINK_HOPS = 6  # hops on the gait from the other's landing
+LINK_TOLERANCE = 1.0  # LQR scales (norm) the last of them may land from the gait's landing
 
 
 def landing_vector(state: FigureState) -> np.ndarray:
@@ -284,7 +292,34 @@ class GaitFinder:
                 break
         if np.abs(r[:6] * STATE_SCALE).max() > FIXED_POINT_TOLERANCE:
             return None
+        if abs(r[6] * SPEED_SCALE) > SPEED_TOLERANCE:
+            return None  # a fixed point, but not at v: the guess unmoved
         return x[:6], x[6:]
+
+    def lands_on(
+        self, base: FigureState, start: tuple[np.ndarray, np.ndarray], gait: tuple
+    ) -> bool:
+        """Whether ``LINK_HOPS`` hops on ``gait`` (e, p, K), from the fixed landing of gait
+        ``start`` (e, p) placed on ``base``, land on it: none falls, and the last lands within
+        ``LINK_TOLERANCE`` of its e (LQR scales)."""
+        e, p, K = gait
+        first = action(start[1])
+        self.place(base, start[0])
+
+        def control(landing, k: int) -> Action | None:
+            if landing is None:
+                return first
+            return action(p - K @ (landing_vector(landing.state) - e)) if k <= LINK_HOPS else None
+
+        ep = self.sim.run(control)
+        if not ep.completed:
+            return False
+        off = (landing_vector(ep.landings[-1].state) - e) / STATE_SCALE
+        return float(np.linalg.norm(off)) < LINK_TOLERANCE
+
+    def linked(self, base: FigureState, a: tuple, b: tuple) -> bool:
+        """Whether gaits ``a`` and ``b`` (e, p, K) each land on the other, from ``base``."""
+        return self.lands_on(base, a[:2], b) and self.lands_on(base, b[:2], a)
 
 
 class NoGait(ValueError):
@@ -297,7 +332,8 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
     Every ``GRID`` m/s of the hop model's verified range: its own gait where it settles to a
     fixed point in ``SETTLE_HOPS`` hops, else the fixed point solved near where it got to; a
     speed between two found whose gait falls or solves to none, continued from the nearer of
-    them. Faster ones by continuation from the fastest of those."""
+    them; neighbours that do not land on each other mended (:func:`_link`). Faster ones by
+    continuation from the fastest of those, each step to a gait linked to the one before."""
     finder = GaitFinder(sim, hop)
     lo, hi = hop.verified
     grid = [float(v) for v in np.round(np.arange(math.ceil(lo / GRID) * GRID, hi + 1e-9, GRID), 2)]
@@ -316,7 +352,8 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
             if solved is None:
                 continue
             e0, p0 = solved
-        if (K := _gain(finder, base, e0, p0)) is not None:
+        K = _gain(finder, base, e0, p0)
+        if K is not None and finder.lands_on(base, (e0, p0), (e0, p0, K)):
             found[v], bases[v] = (e0, p0, K), base
     if not found:
         raise NoGait("the hop model has no gait that settles within its verified range")
@@ -324,11 +361,10 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
         if v in found or not min(found) < v < max(found):
             continue
         for near in sorted(bases, key=lambda u: (abs(u - v), u)):
-            e, p, _ = found[near]
-            solved = finder.solve(bases[near], e, p, v)
-            if solved is not None and (K := _gain(finder, bases[near], *solved)) is not None:
-                found[v], bases[v] = (*solved, K), bases[near]
+            if (got := _continued(finder, bases[near], found[near], v)) is not None:
+                found[v], bases[v] = got, bases[near]
                 break
+    _link(finder, found, bases)
     learned_top = max(bases)
     last = (bases[learned_top], *found[learned_top][:2], learned_top)
     base, e, p, v = last
@@ -343,6 +379,8 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
         if got is None and guess is not x:
             got = finder.solve(base, e, p, target)
         K = None if got is None else _gain(finder, base, *got)
+        if K is not None and not finder.linked(base, found[v], (*got, K)):
+            K = None  # no gait the ramp can step to
         if K is None:
             # a step too far: a smaller one
             step /= 2
@@ -362,6 +400,47 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
         [found[s][2].tolist() for s in speeds],
         learned_top,
     )
+
+
+def _continued(finder: GaitFinder, base: FigureState, near: tuple, v: float) -> tuple | None:
+    """(e, p, K) of the gait at ``v`` m/s continued from gait ``near`` (e, p, K) on ``base``,
+    where it is found and each of the two lands on the other; else None."""
+    solved = finder.solve(base, near[0], near[1], v)
+    if solved is None or (K := _gain(finder, base, *solved)) is None:
+        return None
+    gait = (*solved, K)
+    return gait if finder.linked(base, near, gait) else None
+
+
+def _link(finder: GaitFinder, found: dict, bases: dict) -> None:
+    """Make neighbouring gaits land on each other, slowest first: where two do not, the faster
+    is continued from the slower, or else the slower from the faster (where it still lands on
+    the gait before it), and where neither works one is dropped (the ramp then steps over
+    it). ``found`` and ``bases`` (by speed) are changed in place."""
+    speeds = sorted(found)
+    before: float | None = None  # the gait before a
+    a = speeds[0]
+    for b in speeds[1:]:
+        if finder.linked(bases[a], found[a], found[b]):
+            before, a = a, b
+            continue
+        if (got := _continued(finder, bases[a], found[a], b)) is not None:
+            found[b], bases[b] = got, bases[a]
+            before, a = a, b
+            continue
+        got = _continued(finder, bases[b], found[b], a)
+        if got is not None and (before is None or finder.linked(bases[b], found[before], got)):
+            found[a], bases[a] = got, bases[b]
+            before, a = a, b
+            continue
+        # the one that does not catch the other goes, the slower where the one before it and
+        # the faster land on each other
+        slower_fails = not finder.lands_on(bases[a], found[b][:2], found[a])
+        if slower_fails and before is not None and finder.linked(bases[b], found[before], found[b]):
+            del found[a], bases[a]
+            a = b
+            continue
+        del found[b], bases[b]
 
 
 def _gain(finder: GaitFinder, base: FigureState, e: np.ndarray, p: np.ndarray) -> np.ndarray | None:

@@ -58,18 +58,52 @@ def test_the_feedback_holds_the_fastest_gait_from_a_perturbed_landing(c1, librar
 def test_a_ramp_moves_one_step_at_a_time_and_the_library_round_trips(library):
     _, lib = library
     top = len(lib.speeds) - 1
-    assert lib.step_toward(top, 0.0, 0.1) == top - 1
+    # the gait 0.1 m/s below the top (the continuation may have found one between), or the
+    # next one down where the library has a gap
+    down = lib.step_toward(top, 0.0, 0.1)
+    assert down < top and lib.speeds[top] - lib.speeds[down] <= max(
+        0.1 + 1e-9, lib.speeds[top] - lib.speeds[top - 1]
+    )
     assert lib.step_toward(0, lib.speeds[0], 0.1) == 0
     assert gaits.GaitLibrary.from_dict(lib.to_dict()).to_dict() == lib.to_dict()
     p = np.array(lib.p[0])
     np.testing.assert_allclose(gaits.params(gaits.action(p)), p)
 
 
+def test_a_ramp_reaches_each_gait_from_its_neighbours_landing(c1, library):
+    """As a speed change steps: from a gait's landing (its pose on the figure at rest), hops
+    on the next gait either way land on that gait, and so do hops on each gait itself."""
+    _, lib = library
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+
+    def lands_on(i: int, j: int) -> bool:
+        sim.reset(*lib.landing_pose(sim, lib.speeds[i]))
+        start = sim.physics.state()
+        hops = gaits.LINK_HOPS
+
+        def control(landing, k):
+            if landing is None:
+                return lib.hop(i, start)
+            return lib.hop(j, landing.state) if k <= hops else None
+
+        ep = sim.run(control)
+        # the build judged it placed elsewhere on the flat ground (its own steady landing):
+        # the same state but for x, and a marginal link can end on either side of the line
+        off = lib.off(lib.speeds[j], ep.landings[-1].state)
+        return ep.completed and off < 2 * gaits.LINK_TOLERANCE
+
+    n = len(lib.speeds)
+    assert all(lands_on(i, i) for i in range(n))
+    assert all(lands_on(i, i + 1) and lands_on(i + 1, i) for i in range(n - 1))
+
+
 def test_a_steady_hops_landing_is_on_its_own_gait_and_off_the_others(c1, library):
     hop, lib = library
     v = lib.speeds[lib.index(min(1.0, lib.learned_top))]
     landing = gaits.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop).steady(v)
-    assert lib.off(v, landing) <= recovery.SETTLED < lib.off(v + 0.3, landing)
+    far = max(lib.speeds, key=lambda u: abs(u - v))  # a gait at least 0.3 m/s away
+    assert abs(far - v) >= 0.3
+    assert lib.off(v, landing) <= recovery.SETTLED < lib.off(far, landing)
 
 
 def test_a_ramp_crosses_a_gap_in_the_library_both_ways():
