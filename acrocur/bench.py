@@ -84,7 +84,6 @@ def _replay_raw(sim: Simulator, rec: Recording) -> None:
     d.qpos[:] = rec.qpos
     d.qvel[:] = rec.qvel
     mujoco.mj_forward(m, d)
-    dt = m.opt.timestep
     strikes = dict(rec.touchdowns)
     marks = sorted({c[0] for c in rec.controls} | {s - 1 for s in strikes} | {rec.steps})
     controls = {c[0]: c[1:] for c in rec.controls}
@@ -92,9 +91,7 @@ def _replay_raw(sim: Simulator, rec: Recording) -> None:
         if start in controls:
             ph.set_pd(*controls[start])
         if start + 1 in strikes:  # this step ends at a landing's touchdown
-            m.opt.timestep = strikes[start + 1]
-            mujoco.mj_step(m, d)
-            m.opt.timestep = dt
+            ph.step_over(strikes[start + 1])
             start += 1
         if end > start:
             mujoco.mj_step(m, d, nstep=end - start)

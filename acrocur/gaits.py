@@ -86,6 +86,17 @@ def sole_ids(sim: Simulator) -> list[int]:
     return [mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in SOLE_SITES]
 
 
+def feedback(gait: tuple, state: FigureState) -> Action:
+    """The hop that pulls landing ``state`` toward ``gait`` (e*, p*, K): p* − K (e − e*)."""
+    e, p, K = gait
+    return action(p - K @ (landing_vector(state) - e))
+
+
+def distance(e: np.ndarray, state: FigureState) -> float:
+    """|e − e*| of landing ``state`` from a gait's landing ``e`` (e*), in LQR scales."""
+    return float(np.linalg.norm((landing_vector(state) - e) / STATE_SCALE))
+
+
 def posed(
     sim: Simulator, soles: list[int], qpos, qvel, e: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -139,8 +150,7 @@ class GaitLibrary:
 
     def hop(self, i: int, state: FigureState) -> Action:
         """The hop that pulls landing ``state`` toward gait ``i``: p* − K (e − e*)."""
-        e = landing_vector(state)
-        return action(self._p[i] - self._K[i] @ (e - self._e[i]))
+        return feedback((self._e[i], self._p[i], self._K[i]), state)
 
     def at(self, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(e*, p*, K) of a gait at ``speed`` m/s: linear between the two gaits around it,
@@ -156,12 +166,11 @@ class GaitLibrary:
     def off(self, speed: float, state: FigureState) -> float:
         """|e − e*| of landing ``state`` from the gait at ``speed`` m/s (:meth:`at`), in LQR
         scales."""
-        return float(np.linalg.norm((landing_vector(state) - self.at(speed)[0]) / STATE_SCALE))
+        return distance(self.at(speed)[0], state)
 
     def hop_at(self, speed: float, state: FigureState) -> Action:
         """The hop that holds landing ``state`` on the gait at ``speed`` m/s (:meth:`at`)."""
-        e, p, K = self.at(speed)
-        return action(p - K @ (landing_vector(state) - e))
+        return feedback(self.at(speed), state)
 
     def landing_pose(self, sim: Simulator, speed: float) -> tuple[np.ndarray, np.ndarray]:
         """(qpos, qvel) of the landing of the gait at ``speed`` m/s: its pitch, hip and rates
@@ -302,20 +311,16 @@ class GaitFinder:
         """Whether ``LINK_HOPS`` hops on ``gait`` (e, p, K), from the fixed landing of gait
         ``start`` (e, p) placed on ``base``, land on it: none falls, and the last lands within
         ``LINK_TOLERANCE`` of its e (LQR scales)."""
-        e, p, K = gait
         first = action(start[1])
         self.place(base, start[0])
 
         def control(landing, k: int) -> Action | None:
             if landing is None:
                 return first
-            return action(p - K @ (landing_vector(landing.state) - e)) if k <= LINK_HOPS else None
+            return feedback(gait, landing.state) if k <= LINK_HOPS else None
 
         ep = self.sim.run(control)
-        if not ep.completed:
-            return False
-        off = (landing_vector(ep.landings[-1].state) - e) / STATE_SCALE
-        return float(np.linalg.norm(off)) < LINK_TOLERANCE
+        return ep.completed and distance(gait[0], ep.landings[-1].state) < LINK_TOLERANCE
 
     def linked(self, base: FigureState, a: tuple, b: tuple) -> bool:
         """Whether gaits ``a`` and ``b`` (e, p, K) each land on the other, from ``base``."""

@@ -138,6 +138,18 @@ class Physics:
                 )
             )
 
+    # --- stepping ------------------------------------------------------------------------
+    def step_over(self, seconds: float) -> None:
+        """One physics step lasting ``seconds`` (a landing's strike, up to its touchdown), the
+        model's time step kept."""
+        m = self.model
+        dt = m.opt.timestep
+        m.opt.timestep = seconds
+        try:
+            mujoco.mj_step(m, self.data)
+        finally:
+            m.opt.timestep = dt
+
     # --- control -------------------------------------------------------------------------
     def set_pd(self, kp: float, theta: float, kd: float) -> None:
         """Hip torque becomes clip(kp·(theta − θ) − kd·θ̇) from the next step on."""

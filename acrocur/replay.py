@@ -30,9 +30,14 @@ class Motion:
     times: np.ndarray  # (n,) s
     qpos: np.ndarray  # (n, nq) the model's generalized positions (m, rad)
 
+    @staticmethod
+    def recorder() -> Frames:
+        """An observer keeping (time, qpos) after every step, for :meth:`of`."""
+        return Frames(lambda d: (d.time, d.qpos.copy()))
+
     @classmethod
     def of(cls, frames: Frames) -> Motion:
-        """From an observer's frames of (time, qpos)."""
+        """From the frames of a :meth:`recorder`."""
         return cls(np.array([t for t, _ in frames.frames]), np.array([q for _, q in frames.frames]))
 
     @property
@@ -58,7 +63,7 @@ def simulate(
     """Run one trial; with ``record``, keep its motion (on the reference stepper, which gives
     the same trial as the chunked one)."""
     evaluator = TrialEvaluator(morph, timestep)
-    frames = Frames(lambda d: (d.time, d.qpos.copy()))
+    frames = Motion.recorder()
     if record:
         evaluator.sim.observer = frames
     outcome = evaluator.evaluate(spec)

@@ -324,7 +324,7 @@ class Loop:
         A landing then falls between whole steps and the action after it starts there: the map
         from one landing to the next has no jumps of a whole step. Two steps are undone, one
         is done: the episode counts one step less, and its controls are those of that step."""
-        ph, m, d, dt = self.ph, self.m, self.d, self.sim.timestep
+        ph, d, dt = self.ph, self.d, self.sim.timestep
         t = d.time
         ph.rewind(0, t - dt)  # the first state in contact
         depth = ph.foot_depth()
@@ -337,11 +337,8 @@ class Loop:
         if controls[-1][0] >= self.step:  # set for the last step undone: back to the one before
             controls.pop()
             ph.set_pd(*controls[-1][1:])
-        m.opt.timestep = strike = min(1.0, max(TOUCHDOWN_LEAST, share)) * dt
-        try:
-            mujoco.mj_step(m, d)
-        finally:
-            m.opt.timestep = dt
+        strike = min(1.0, max(TOUCHDOWN_LEAST, share)) * dt
+        ph.step_over(strike)
         self.ep.touchdowns.append((self.step, strike))
         self.base = (self.step, d.time)
         if self.sim.observer is not None:

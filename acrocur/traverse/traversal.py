@@ -18,7 +18,7 @@ from acrocur.action import Action
 from acrocur.experience_log import TRAVERSE, append_apart
 from acrocur.replay import Motion
 from acrocur.run_folder import RunError
-from acrocur.simulator import Episode, Frames, Simulator
+from acrocur.simulator import Episode, Simulator
 from acrocur.terrain import Terrain
 from acrocur.traverse.planner import Planner
 from acrocur.traverse.runways import Runway
@@ -59,7 +59,7 @@ def run(
     sim = Simulator(way.morph, timestep=way.timestep, terrain=terrain)
     sim.reset(*way.gaits.landing_pose(sim, way.cruise))
     control = way.planner(terrain, sim.physics.state(), lookahead=lookahead)
-    frames = Frames(lambda d: (d.time, d.qpos.copy()))
+    frames = Motion.recorder()
     if record:
         sim.observer = frames
     ep = sim.run(control, allow_body_contact=control.body_allowed, track_height=True)
