@@ -12,7 +12,7 @@ from acrocur.phases.base import Phase
 from acrocur.phases.generalize import Candidate, Generalize
 from acrocur.phases.generalize_nearest import Candidate as NearestCandidate
 from acrocur.phases.generalize_nearest import GeneralizeNearest
-from acrocur.run_models import fitted_recovery_path
+from acrocur.run_models import trained_recovery_path
 from acrocur.skills.base import Skill
 
 
@@ -47,7 +47,7 @@ def load_candidates(run_dir: Path, query: str) -> list[Candidate]:
 def own_recovery_start(run_dir: Path, skill: Skill) -> int:
     """The first trial id that recovered with the latest R fitted for ``skill`` itself; 0 where
     it has none (its trials recover by the rule, or with another skill's R)."""
-    path = fitted_recovery_path(run_dir, skill.name)
+    path = trained_recovery_path(run_dir, skill.name)
     if skill.name not in skill.recovery_skills or path is None:
         return 0
     return skill_model.read(path, kind="recovery").first_trial

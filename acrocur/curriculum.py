@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from acrocur import recovery_fitting, robust, skill_model
+from acrocur import recovery_cases, recovery_fitting, robust, skill_model
 from acrocur.candidates import generalize_phase
 from acrocur.curriculum_plan import CurriculumError, SkillEntry, split_budget
 from acrocur.documents import read_json
@@ -24,7 +24,7 @@ from acrocur.phases.achieve import Achieve
 from acrocur.phases.base import Phase
 from acrocur.phases.chains import Chains
 from acrocur.phases.explore import Explore
-from acrocur.run_models import trial_context
+from acrocur.run_models import recovery_path, trained_recovery_path, trial_context
 from acrocur.runner import Runner
 from acrocur.skills import make_skill
 from acrocur.skills.base import Skill
@@ -32,6 +32,7 @@ from acrocur.stop_signals import StopOnSignals
 from acrocur.trial import TrialOutcome, TrialSpec
 
 ROBUST_SEED = 8  # the seed's last part for the robust reliability's requests
+CASES_SEED = 6  # the seed's last part for the recovery cases' requests and searches
 
 
 ProgressFn = Callable[[str, str, int, int], None]  # skill, phase, trials done, successes
@@ -157,13 +158,21 @@ class Curriculum:
         self.drive(skill, generalize)
         if generalize.model is None:
             return None
-        self.conclude(skill, generalize.model, seed(ROBUST_SEED))
+        cases = (seed(CASES_SEED), recovery_cases.landings_for(budget))
+        self.conclude(skill, generalize.model, seed(ROBUST_SEED), cases=cases)
         return generalize.model
 
-    def conclude(self, skill: Skill, model: skill_model.Model, seed: tuple[int, ...]) -> None:
-        """Save a skill's model, then measure its robust reliability (``robust.py``) where it
-        has a verified range and keep it in the model. A resume finds it kept with the same
-        model and measures nothing again."""
+    def conclude(
+        self,
+        skill: Skill,
+        model: skill_model.Model,
+        seed: tuple[int, ...],
+        cases: tuple[tuple[int, ...], int] | None = None,
+    ) -> None:
+        """Save a skill's model, fit its recovery cases where it has a verified range and an R
+        of its own (``fit_cases``; ``cases``: its seed and landings), then measure its robust
+        reliability (``robust.py``) and keep it in the model. A resume finds them kept with
+        the same model and does neither again."""
         path = skill_model.model_path(self.run_dir, skill.name)
         before = _kept_model(path)
         fitted = json.loads(json.dumps({**model.to_dict(), "robust": {}}))  # as on disk
@@ -171,6 +180,8 @@ class Curriculum:
         if kept.get("requests") == self.robust_requests and {**before, "robust": {}} == fitted:
             model.robust = kept
         skill_model.save(self.run_dir, model)
+        if cases is not None and model.verified is not None:
+            self.fit_cases(skill, model, *cases)
         if model.robust or model.verified is None or not self.robust_requests:
             return
         self.progress(skill.name, "robust", self.next_trial, self.successes)
@@ -180,6 +191,36 @@ class Curriculum:
         if measured is not None:
             model.robust = measured
             skill_model.save(self.run_dir, model)
+
+    def fit_cases(
+        self, skill: Skill, model: skill_model.Model, seed: tuple[int, ...], landings: int
+    ) -> None:
+        """Fit the recovery cases of a learned skill whose trials recover with an R fitted for
+        it from ``landings`` requests of ``model`` (``recovery_cases.py``), once per model:
+        RUN/models/recovery-SKILL-met.json, which names the model it was fitted for."""
+        path = recovery_path(self.run_dir, skill.name, met=True)
+        trained = trained_recovery_path(self.run_dir, skill.name)
+        if skill.name not in skill.recovery_skills or trained is None:
+            return
+        digest = recovery_cases.model_digest(model)
+        if (
+            path.is_file()
+            and skill_model.read(path, kind="recovery").cases_check.get("model") == digest
+        ):
+            return
+        self.progress(skill.name, "cases", self.next_trial, self.successes)
+        met = recovery_cases.met_landings(
+            self.run_dir, skill.name, self.runner, seed=seed, n=landings
+        )
+        fitted = recovery_cases.fit(
+            self.runner,
+            skill_model.read(trained, kind="recovery"),
+            make_skill("hop", self.morph).space,
+            met,
+            seed=seed,
+        )
+        fitted.cases_check["model"] = digest
+        skill_model.save(self.run_dir, fitted, name=path.stem)
 
     def fit_recovery(self, skill: Skill, index: int) -> bool:
         """Fit the recovery for ``skill``'s trials (``recovery_fitting.fit``), once."""

@@ -14,6 +14,10 @@ rather than one hop speed (docs/decisions.md):
    corrected by its LQR gain, p = p* − K (e − e*); R(s) is its speed;
 3. the **ramp**: the gait one ``RAMP_STEP`` nearer a target speed every ``RAMP_DWELL`` hops; a
    chain's (:class:`SettlingRecovery`) moves ``RAMP_RATE`` a hop, only from a landing on its gait.
+
+A learned skill's R also keeps **cases** (``recovery_cases.py``): landings its model makes from
+the starts a sequence gives, each with the transition hops found to recover it. A landing takes
+the transitions of the case nearest it (in LQR scales); an R without cases takes ``transitions``.
 """
 
 from __future__ import annotations
@@ -61,12 +65,30 @@ def recovery_speed(hop: ChainModel, landing: FigureState) -> float:
     return min(hi, max(lo, landing.com_vx))
 
 
+@dataclass(frozen=True)
+class Case:
+    """A landing (its landing vector ``e``, ``gaits.landing_vector``) and the transition hops
+    found to recover it."""
+
+    e: tuple[float, ...]
+    transitions: tuple[Action, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"e": list(self.e), "transitions": [a.to_list() for a in self.transitions]}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Case:
+        return cls(tuple(d["e"]), tuple(Action.from_list(a) for a in d["transitions"]))
+
+
 @dataclass
 class RecoveryModel:
     """The fitted recovery: ``transitions`` (hop actions), the gait library, the ramp's
     default ``target`` (m/s); ``hops``, the hops after a landing it was fitted to stand, and
     the hops stood (of those) from each held-out landing; the landings' trials;
-    ``first_trial``, the id of the first trial that recovers with it."""
+    ``first_trial``, the id of the first trial that recovers with it; ``cases``, where a
+    landing's transitions are its nearest case's, and ``cases_check``, how they were kept
+    (``recovery_cases.fit``)."""
 
     transitions: list[Action]
     gaits: GaitLibrary
@@ -75,13 +97,25 @@ class RecoveryModel:
     trial_ids: list[int] = field(default_factory=list)
     first_trial: int = 0
     hops: int = FIT_HOPS
+    cases: list[Case] = field(default_factory=list)
+    cases_check: dict[str, Any] = field(default_factory=dict)
+    _case_e: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def start(self, landing: FigureState, settling: bool = False) -> Recovering:
         """The controller of the hops after ``landing``; with ``settling``, the one whose ramp
         waits for each gait (:class:`SettlingRecovery`, a chain's). Every landing gets the
         transition hops first: a flip's or roll's landing lies far from any gait's."""
         kind = SettlingRecovery if settling else Recovering
-        return kind(self, self.transitions, self.target)
+        return kind(self, self.transitions_for(landing), self.target)
+
+    def transitions_for(self, landing: FigureState) -> Sequence[Action]:
+        """The transition hops from ``landing``: its nearest case's, or ``transitions``."""
+        if not self.cases:
+            return self.transitions
+        if self._case_e is None:
+            self._case_e = np.array([c.e for c in self.cases])
+        off = (self._case_e - gaits.landing_vector(landing)) / gaits.STATE_SCALE
+        return self.cases[int(np.argmin(np.linalg.norm(off, axis=1)))].transitions
 
     @property
     def recovered(self) -> float:
@@ -100,6 +134,8 @@ class RecoveryModel:
             "trial_ids": self.trial_ids,
             "first_trial": self.first_trial,
             "hops": self.hops,
+            **({"cases": [c.to_dict() for c in self.cases]} if self.cases else {}),
+            **({"cases_check": self.cases_check} if self.cases_check else {}),
         }
 
     @classmethod
@@ -118,6 +154,8 @@ class RecoveryModel:
             d["trial_ids"],
             int(d.get("first_trial", 0)),
             d.get("hops", FIT_HOPS),
+            [Case.from_dict(c) for c in d.get("cases", [])],
+            d.get("cases_check", {}),
         )
 
 

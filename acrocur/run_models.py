@@ -4,6 +4,8 @@ recoveries, and the frozen context of models a trial carries.
     RUN/models/gaits.json                 the hop model's gaits with their feedback (gaits.py)
     RUN/models/recovery-SKILL.json        the R a skill's trials started with
     RUN/models/recovery-SKILL-own.json    the R fitted on its own landings mid-explore
+    RUN/models/recovery-SKILL-met.json    that R with its cases, once the skill is learned
+                                          (recovery_cases.py): what performs recover with
 """
 
 from __future__ import annotations
@@ -77,6 +79,9 @@ def trial_context(
         if name == skill.name and not own_recovery:
             path = recovery_path(run_dir, name)
             path = path if path.is_file() else None
+        elif name == skill.name:
+            # its own trials, a later round's too, recover as its search did, without cases
+            path = trained_recovery_path(run_dir, name)
         else:
             path = fitted_recovery_path(run_dir, name)
         if path is not None:
@@ -84,16 +89,26 @@ def trial_context(
     return tuple(context)
 
 
-def recovery_path(run_dir: Path, skill: str, *, own: bool = False) -> Path:
+def recovery_path(run_dir: Path, skill: str, *, own: bool = False, met: bool = False) -> Path:
     """RUN/models/recovery-SKILL.json: the R fitted for a skill's trials before it was learned;
     with ``own``, RUN/models/recovery-SKILL-own.json: the one fitted from its own landings, part
-    way into its explore (flip, hop-roll), for the rest of its trials."""
-    return model_path(run_dir, f"recovery-{skill}" + ("-own" if own else ""))
+    way into its explore (flip, hop-roll), for the rest of its trials; with ``met``,
+    RUN/models/recovery-SKILL-met.json: the latest of those with the learned skill's cases."""
+    suffix = "-own" if own else "-met" if met else ""
+    return model_path(run_dir, f"recovery-{skill}{suffix}")
 
 
-def fitted_recovery_path(run_dir: Path, skill: str) -> Path | None:
-    """The latest R fitted for a skill's trials: its own where it has one; None if none is."""
+def trained_recovery_path(run_dir: Path, skill: str) -> Path | None:
+    """The latest R a skill's own trials recovered with: its own where it has one; None if
+    none is."""
     for path in (recovery_path(run_dir, skill, own=True), recovery_path(run_dir, skill)):
         if path.is_file():
             return path
     return None
+
+
+def fitted_recovery_path(run_dir: Path, skill: str) -> Path | None:
+    """The R a sequence recovers from a skill with: the one with its cases where the skill is
+    learned, else the latest its trials recovered with; None if none is fitted."""
+    met = recovery_path(run_dir, skill, met=True)
+    return met if met.is_file() else trained_recovery_path(run_dir, skill)

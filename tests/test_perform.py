@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 from click.testing import CliRunner
 from conftest import learn_small, load_script
 
-from acrocur import learning, perform, replay, report, robust, skill_model
+from acrocur import gaits, learning, perform, replay, report, robust, run_models, skill_model
+from acrocur.action import Action, Piece
 from acrocur.cli import cli
-from acrocur.experience_log import fetch
+from acrocur.experience_log import CONTEXTS, fetch
+from acrocur.physics import FigureState
+from acrocur.recovery import Case, RecoveryModel
 
 ROBUST = 20  # requests per skill in the fixture's run (a real run: robust.REQUESTS)
 
@@ -142,7 +146,8 @@ def test_a_robust_request_performed_by_hand_comes_out_as_it_was_measured(run):
 
 
 def test_a_resumed_run_keeps_its_robust_reliability_without_measuring_again(run, monkeypatch):
-    before = {s: skill_model.model_path(run, s).read_text() for s in ("hop", "flip")}
+    kept = ("hop", "flip", "recovery-flip-met")  # and the flip's recovery cases, fitted once
+    before = {s: skill_model.model_path(run, s).read_text() for s in kept}
 
     def measured(*args, **kwargs):
         raise AssertionError("a resume measured a robust reliability again")
@@ -167,3 +172,48 @@ def test_the_results_page_shows_both_reliabilities_beside_the_papers_ranges(run,
     )
     assert f"| C1, seed {doc['seed']} |" in page and f"({plain} / {robust_share})" in page
     assert "| paper, C1 | 0.5–1.9 |" in page
+
+
+# --- the recovery's cases (recovery_cases.py) ------------------------------------------------
+
+
+def _landing(pitch: float, vx: float) -> FigureState:
+    """A landing state of that pitch (rad) and forward speed (m/s)."""
+    q, v = (0.0, 0.5, pitch, 0.3), (vx, -1.0, 2.0, 0.0)
+    return FigureState(0.0, q, v, 0.0, 0.5, vx, -1.0, 0.0, pitch, 0.3)
+
+
+def test_a_landing_takes_the_transitions_of_its_nearest_case_and_without_cases_the_rs_own():
+    library = gaits.GaitLibrary([1.0], [[0.0] * 6], [[0.0] * 8], [[[0.0] * 6] * 8], 1.0)
+    own, slow, fast = (
+        (Action((Piece(0.1, t, 100.0), Piece(0.1, t, 100.0), Piece(0.0, t, 100.0))),) * 2
+        for t in (0.0, 0.1, 0.2)
+    )
+    near_slow, near_fast = _landing(2 * math.pi + 0.1, 0.5), _landing(2 * math.pi - 0.1, 2.0)
+    cases = [
+        Case(tuple(gaits.landing_vector(s)), moves)
+        for s, moves in ((near_slow, slow), (near_fast, fast))
+    ]
+    model = RecoveryModel(list(own), library, 1.0, cases=cases)
+    assert tuple(model.transitions_for(_landing(2 * math.pi + 0.05, 0.7))) == slow
+    assert tuple(model.transitions_for(_landing(2 * math.pi, 1.8))) == fast
+    assert RecoveryModel.from_dict(json.loads(json.dumps(model.to_dict()))).cases == cases
+    assert tuple(RecoveryModel(list(own), library, 1.0).transitions_for(near_fast)) == own
+
+
+def test_a_learned_flip_fits_cases_from_the_landings_its_requests_make_and_performs_use_them(run):
+    met = run_models.recovery_path(run, "flip", met=True)
+    fitted = skill_model.read(met, kind="recovery")
+    trained = skill_model.read(run_models.trained_recovery_path(run, "flip"), kind="recovery")
+    check = fitted.cases_check
+    assert check["landings"] > 0 and check["kept"] == bool(fitted.cases)
+    if check["kept"]:
+        assert check["recovered_by_cases"] > check["recovered_by_transitions"]
+    # the cases are added to the R the flip's trials recovered with, nothing else of it changes
+    assert fitted.transitions == trained.transitions and fitted.gaits == trained.gaits
+    context = dict(perform.run_skills(run, {"flip"}).context)
+    assert json.loads(context["recovery-flip"]) == json.loads(met.read_text())
+    # the flip's own trials carried the R without cases
+    digests = fetch(run, "SELECT DISTINCT context FROM experiences WHERE skill = 'flip'")
+    carried = [json.loads((run / CONTEXTS / f"{d}.json").read_text()) for (d,) in digests]
+    assert carried and all("cases" not in c.get("recovery-flip", {}) for c in carried)

@@ -154,7 +154,10 @@ def perform_stages(
                 )
             )
             after = link_speed(chain[i + 1]) if i + 1 < len(chain) else None
-            stages += Sequence.recovery(RECOVERY_HOPS, after=label, toward=after)
+            # a link may ask for fewer recovery hops: 0 ends the perform at its landing (the
+            # landings a learned skill's recovery cases are fitted on, recovery_cases.py)
+            hops_after = link.get("recovery_hops", RECOVERY_HOPS)
+            stages += Sequence.recovery(hops_after, after=label, toward=after)
             hopping = True
         where.append(LinkStages(range(start, len(stages)), hops))
     return stages, where
