@@ -9,12 +9,26 @@ import pytest
 from click.testing import CliRunner
 from conftest import learn_small, load_script
 
-from acrocur import gaits, learning, perform, replay, report, robust, run_models, skill_model
+from acrocur import (
+    gaits,
+    learning,
+    perform,
+    recovery_cases,
+    replay,
+    report,
+    robust,
+    run_folder,
+    run_models,
+    skill_model,
+)
 from acrocur.action import Action, Piece
 from acrocur.cli import cli
+from acrocur.curriculum import CASES_SEED
 from acrocur.experience_log import CONTEXTS, fetch
 from acrocur.physics import FigureState
 from acrocur.recovery import Case, RecoveryModel
+from acrocur.runner import SerialRunner
+from acrocur.skills import make_skill
 
 ROBUST = 20  # requests per skill in the fixture's run (a real run: robust.REQUESTS)
 
@@ -217,3 +231,20 @@ def test_a_learned_flip_fits_cases_from_the_landings_its_requests_make_and_perfo
     digests = fetch(run, "SELECT DISTINCT context FROM experiences WHERE skill = 'flip'")
     carried = [json.loads((run / CONTEXTS / f"{d}.json").read_text()) for (d,) in digests]
     assert carried and all("cases" not in c.get("recovery-flip", {}) for c in carried)
+
+
+def test_the_cases_come_out_the_same_on_one_worker_as_on_two(run):
+    met = run_models.recovery_path(run, "flip", met=True)
+    stored = json.loads(met.read_text())
+    doc = run_folder.read(run)
+    runner = SerialRunner(run_folder.stored_morphology(doc), doc["timestep"])
+    seed = (doc["seed"], 1, CASES_SEED)  # the flip is the run's second skill
+    # the fixture's 480 trials split evenly between hop and flip: 240 of flip
+    landings = recovery_cases.met_landings(
+        run, "flip", runner, seed=seed, n=recovery_cases.landings_for(240)
+    )
+    trained = skill_model.read(run_models.trained_recovery_path(run, "flip"), kind="recovery")
+    space = make_skill("hop", run_folder.stored_morphology(doc)).space
+    again = recovery_cases.fit(runner, trained, space, landings, seed=seed).to_dict()
+    assert again["cases_check"] == {k: v for k, v in stored["cases_check"].items() if k != "model"}
+    assert again.get("cases") == stored.get("cases")
