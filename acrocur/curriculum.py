@@ -218,6 +218,9 @@ class Curriculum:
             make_skill("hop", self.morph).space,
             met,
             seed=seed,
+            progress=lambda done, total: self.progress(
+                skill.name, f"cases {done}/{total}", self.next_trial, self.successes
+            ),
         )
         fitted.cases_check["model"] = digest
         skill_model.save(self.run_dir, fitted, name=path.stem)

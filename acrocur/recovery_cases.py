@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,7 @@ HOPS = 8  # hops after the landing a case's transitions must stand, ending uprig
 GENERATIONS = 15
 POPSIZE = 10
 SIGMA = 0.15  # unit-cube step of a case's CMA-ES
+PROGRESS_EVERY = 60  # landings searched between progress lines
 
 
 def model_digest(model) -> str:
@@ -129,19 +131,31 @@ def _check(sim, item) -> tuple[bool, bool]:
 
 
 def fit(
-    runner, model: RecoveryModel, space: ActionSpace, landings: list[FigureState], *, seed
+    runner,
+    model: RecoveryModel,
+    space: ActionSpace,
+    landings: list[FigureState],
+    *,
+    seed: tuple[int, ...],
+    progress: Callable[[int, int], None] | None = None,
 ) -> RecoveryModel:
     """``model`` with cases made from ``landings`` (all but every ``CHECK_EVERY``-th), and
     ``cases_check`` saying how many of those checked each recovered; without the cases where
-    they recover fewer than the transitions alone."""
+    they recover no more of them than the transitions alone. ``progress(done, total)``: after
+    every ``PROGRESS_EVERY`` landings searched."""
     base = dataclasses.replace(model, cases=[], cases_check={})
     checked = landings[::CHECK_EVERY]
     made = [s for k, s in enumerate(landings) if k % CHECK_EVERY]
     items = [(base.to_dict(), space, s, (*seed, k)) for k, s in enumerate(made)]
+    found: list = []
+    for start in range(0, len(items), PROGRESS_EVERY):
+        found += runner.map(_solve, items[start : start + PROGRESS_EVERY])
+        if progress:
+            progress(len(found), len(items))
     cases = [
-        Case(tuple(gaits.landing_vector(s)), tuple(Action.from_list(a) for a in found))
-        for s, found in zip(made, runner.map(_solve, items), strict=True)
-        if found is not None
+        Case(tuple(gaits.landing_vector(s)), tuple(Action.from_list(a) for a in moves))
+        for s, moves in zip(made, found, strict=True)
+        if moves is not None
     ]
     with_cases = dataclasses.replace(base, cases=cases)
     results = runner.map(_check, [(with_cases.to_dict(), s) for s in checked])
