@@ -65,11 +65,16 @@ def test_a_quarter_into_its_explore_the_hop_roll_fits_its_own_recovery(hop_roll_
     assert model.points and all(p.trial_id >= first for p in model.points)
 
 
-def test_later_skills_recover_from_a_roll_with_its_own_recovery(c1, hop_roll_run):
+def test_later_skills_recover_from_a_roll_with_its_own_recovery_and_its_cases(c1, hop_roll_run):
     own = run_models.recovery_path(hop_roll_run, "hop-roll", own=True)
-    assert run_models.fitted_recovery_path(hop_roll_run, "hop-roll") == own
+    met = run_models.recovery_path(hop_roll_run, "hop-roll", met=True)
+    assert run_models.trained_recovery_path(hop_roll_run, "hop-roll") == own
+    assert run_models.fitted_recovery_path(hop_roll_run, "hop-roll") == met
+    # the cases are added to the roll's own R: its transitions where no case is nearer
+    with_cases = skill_model.read(met, kind="recovery")
+    assert with_cases.transitions == skill_model.read(own, kind="recovery").transitions
     context = dict(run_models.trial_context(hop_roll_run, make_skill("acrobatics", c1), ()))
-    assert context["recovery-hop-roll"] == model_text(json.loads(own.read_text()))
+    assert context["recovery-hop-roll"] == model_text(json.loads(met.read_text()))
 
 
 def test_a_finished_hop_roll_run_resumes_from_its_log_alone(hop_roll_run):
