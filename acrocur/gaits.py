@@ -97,6 +97,11 @@ def distance(e: np.ndarray, state: FigureState) -> float:
     return float(np.linalg.norm((landing_vector(state) - e) / STATE_SCALE))
 
 
+def nearest(es: np.ndarray, state: FigureState) -> int:
+    """The row of landing vectors ``es`` (n × 6) nearest landing ``state``, in LQR scales."""
+    return int((((es - landing_vector(state)) / STATE_SCALE) ** 2).sum(axis=1).argmin())
+
+
 def posed(
     sim: Simulator, soles: list[int], qpos, qvel, e: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -133,8 +138,7 @@ class GaitLibrary:
 
     def nearest_state(self, state: FigureState) -> int:
         """The gait whose fixed landing state is nearest ``state`` (in LQR scales)."""
-        d = ((self._e - landing_vector(state)) / STATE_SCALE) ** 2
-        return int(d.sum(axis=1).argmin())
+        return nearest(self._e, state)
 
     def step_toward(self, i: int, speed: float, step: float) -> int:
         """The gait at most ``step`` m/s from gait ``i`` toward ``speed``, or the next one that

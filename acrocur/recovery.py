@@ -99,7 +99,9 @@ class RecoveryModel:
     hops: int = FIT_HOPS
     cases: list[Case] = field(default_factory=list)
     cases_check: dict[str, Any] = field(default_factory=dict)
-    _case_e: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self._case_e = np.array([c.e for c in self.cases], dtype=float).reshape(-1, 6)
 
     def start(self, landing: FigureState, settling: bool = False) -> Recovering:
         """The controller of the hops after ``landing``; with ``settling``, the one whose ramp
@@ -112,10 +114,7 @@ class RecoveryModel:
         """The transition hops from ``landing``: its nearest case's, or ``transitions``."""
         if not self.cases:
             return self.transitions
-        if self._case_e is None:
-            self._case_e = np.array([c.e for c in self.cases])
-        off = (self._case_e - gaits.landing_vector(landing)) / gaits.STATE_SCALE
-        return self.cases[int(np.argmin(np.linalg.norm(off, axis=1)))].transitions
+        return self.cases[gaits.nearest(self._case_e, landing)].transitions
 
     @property
     def recovered(self) -> float:
