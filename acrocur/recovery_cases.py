@@ -23,7 +23,6 @@ from pathlib import Path
 import numpy as np
 
 from acrocur import gaits, robust
-from acrocur import perform as perform_mod
 from acrocur.action import Action
 from acrocur.action_space import ActionSpace
 from acrocur.phases import cmaes
@@ -56,20 +55,13 @@ def landings_for(budget: int) -> int:
 def met_landings(
     run_dir: Path, skill: str, runner, *, seed: tuple[int, ...], n: int = LANDINGS
 ) -> list[FigureState]:
-    """The full-turn landings of ``n`` random requests of ``skill`` (``robust.draw``), each
+    """The full-turn landings of ``n`` random requests of ``skill`` (``robust.request_specs``), each
     performed from its start to the skill's landing on ``runner``."""
-    skills = perform_mod.run_skills(run_dir, {skill}, missing_ok=True)
-    models = {k: m for k, m in skills.models.items() if m.range}
-    if skill not in models or "hop" not in models:
+    drawn = robust.request_specs(run_dir, skill, seed=seed, n=n, phase="cases", last_hops=0)
+    if drawn is None:
         return []
-    requests = robust.draw(skill, models, np.random.default_rng(seed), n)
-    specs = []
-    for k, links in enumerate(requests):
-        chain = perform_mod.resolve(perform_mod.parse(links), skills.models)
-        chain[-1]["recovery_hops"] = 0
-        specs.append(perform_mod.spec_of(chain, skills, trial_id=k, phase="cases"))
     landings = []
-    for outcome in runner.run(specs):
+    for outcome in runner.run(drawn[1]):
         if not outcome.success or not outcome.landings:
             continue
         before = outcome.landings[-2].state.pitch if len(outcome.landings) > 1 else 0.0

@@ -71,11 +71,18 @@ def _link(skill: str, model, rng: np.random.Generator) -> str:
     return f"{skill}:" + ",".join(f"{k}={v!r}" for k, v in values.items())
 
 
-def measure(
-    run_dir: Path, skill: str, runner, *, seed: tuple[int, ...], n: int = REQUESTS
-) -> dict[str, Any] | None:
-    """The robust reliability of ``skill`` in ``run_dir``, from ``n`` requests run on
-    ``runner``; None where the skill has no verified range to draw them from."""
+def request_specs(
+    run_dir: Path,
+    skill: str,
+    *,
+    seed: tuple[int, ...],
+    n: int,
+    phase: str,
+    last_hops: int | None = None,
+) -> tuple[list[list[str]], list] | None:
+    """``n`` random requests of ``skill`` in ``run_dir`` (:func:`draw`, seeded by ``seed``) as
+    perform links and as the perform specs of ``phase``; ``last_hops``: the last link's recovery
+    hops where not the perform's own. None where the skill has no verified range to draw from."""
     wanted = {"hop", skill} if skill != "acrobatics" else {"hop", *CHAINED}
     skills = perform_mod.run_skills(run_dir, wanted, missing_ok=True)
     models = {k: m for k, m in skills.models.items() if m.range}
@@ -84,12 +91,25 @@ def measure(
             return None
     elif skill not in models or "hop" not in models:
         return None
-    requests = draw(skill, models, np.random.default_rng(seed), n)
-    chains = [perform_mod.resolve(perform_mod.parse(links), skills.models) for links in requests]
-    specs = [
-        perform_mod.spec_of(chain, skills, trial_id=k, phase="robust")
-        for k, chain in enumerate(chains)
-    ]
+    drawn = draw(skill, models, np.random.default_rng(seed), n)
+    specs = []
+    for k, links in enumerate(drawn):
+        chain = perform_mod.resolve(perform_mod.parse(links), skills.models)
+        if last_hops is not None:
+            chain[-1]["recovery_hops"] = last_hops
+        specs.append(perform_mod.spec_of(chain, skills, trial_id=k, phase=phase))
+    return drawn, specs
+
+
+def measure(
+    run_dir: Path, skill: str, runner, *, seed: tuple[int, ...], n: int = REQUESTS
+) -> dict[str, Any] | None:
+    """The robust reliability of ``skill`` in ``run_dir``, from ``n`` requests run on
+    ``runner``; None where the skill has no verified range to draw them from."""
+    drawn = request_specs(run_dir, skill, seed=seed, n=n, phase="robust")
+    if drawn is None:
+        return None
+    requests, specs = drawn
     outcomes = runner.run(specs)
     trials = []
     for links, outcome in zip(requests, outcomes, strict=True):
