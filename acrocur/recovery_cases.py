@@ -6,10 +6,10 @@ sequence meets: from hops at other speeds the same request lands elsewhere, and 
 transition hops recovers only some of them. Once a skill is learned, requests drawn as its
 robust reliability draws them (``robust.draw``, from a seed of their own; ``landings_for`` its
 budget) are performed to their landing. On every ``CHECK_EVERY``-th landing the cases are
-checked; on each other one a CMA-ES, from the R's first transition, looks for a transition hop
-after which the gaits' feedback stands ``HOPS`` hops and ends upright. The solved landings are
-the cases, kept where they recover more of the checked landings than the R's transitions alone
-(docs/decisions.md, "Recovery cases").
+checked; on each other one a CMA-ES, from the R's transitions, looks for transition hops that
+stand ``HOPS`` hops and end upright. The solved landings are the cases, kept where they recover
+more of the checked landings than the R's transitions alone (docs/decisions.md, "Recovery
+cases").
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from acrocur.action import Action
 from acrocur.action_space import ActionSpace
 from acrocur.phases import cmaes
 from acrocur.physics import FigureState
-from acrocur.recovery import RECOVERY_HOPS, Case, RecoveryModel
+from acrocur.recovery import RECOVERY_HOPS, TRANSITIONS, Case, RecoveryModel
 from acrocur.run_models import context_text
 from acrocur.skills.sequence import FULL_TURN_SLACK, UPRIGHT
 
@@ -35,9 +35,6 @@ LANDINGS = 600  # requests performed to their landing, at most
 TRIALS_PER_LANDING = 3  # of the skill's budget: a small run fits few cases, and fast
 CHECK_EVERY = 4  # every 4th landing checks the cases rather than making one
 HOPS = 8  # hops after the landing a case's transitions must stand, ending upright
-# Transition hops a case searches before the gaits' feedback catches: one recovers more of the
-# landings near a case than the R's two (docs/decisions.md, "Recovery cases").
-CASE_TRANSITIONS = 1
 GENERATIONS = 15
 POPSIZE = 10
 SIGMA = 0.15  # unit-cube step of a case's CMA-ES
@@ -58,8 +55,9 @@ def landings_for(budget: int) -> int:
 def met_landings(
     run_dir: Path, skill: str, runner, *, seed: tuple[int, ...], n: int = LANDINGS
 ) -> list[FigureState]:
-    """The full-turn landings of ``n`` random requests of ``skill`` (``robust.request_specs``), each
-    performed from its start to the skill's landing on ``runner``."""
+    """The full-turn landings of ``n`` random requests of ``skill``
+    (``robust.request_specs``), each performed from its start to the skill's landing on
+    ``runner``."""
     drawn = robust.request_specs(run_dir, skill, seed=seed, n=n, phase="cases", last_hops=0)
     if drawn is None:
         return []
@@ -91,21 +89,20 @@ def stands(sim, model: RecoveryModel, landing: FigureState, hops: int = HOPS) ->
 
 def _solve(sim, item) -> list | None:
     """The transitions (as lists) that stand ``HOPS`` hops upright from a landing: the R's own
-    where they do, else the first ``CASE_TRANSITIONS`` a CMA-ES from the R's first finds; None
-    where none does. ``item``: (R dict without cases, the hop's action space, the landing, the
-    search's seed)."""
+    where they do, else the first a CMA-ES from them finds; None where none does. ``item``: (R
+    dict without cases, the hop's action space, the landing, the search's seed)."""
     model_dict, space, landing, seed = item
     base = RecoveryModel.from_dict(model_dict)
     dim = space.dim
     goal = HOPS + 1
 
     def model_of(x: np.ndarray) -> RecoveryModel:
-        moves = [space.from_unit(x[i * dim : (i + 1) * dim]) for i in range(CASE_TRANSITIONS)]
+        moves = [space.from_unit(x[i * dim : (i + 1) * dim]) for i in range(TRANSITIONS)]
         return dataclasses.replace(base, transitions=moves)
 
     if stands(sim, base, landing) >= goal:
         return [a.to_list() for a in base.transitions]
-    x0 = np.concatenate([space.to_unit(a) for a in base.transitions[:CASE_TRANSITIONS]])
+    x0 = np.concatenate([space.to_unit(a) for a in base.transitions])
     es = cmaes.start(x0, SIGMA, POPSIZE, seed)
     for _ in range(GENERATIONS):
         xs = [np.clip(np.asarray(x), 0.0, 1.0) for x in es.ask()]

@@ -225,9 +225,6 @@ def test_a_learned_flip_fits_cases_from_the_landings_its_requests_make_and_perfo
         assert check["recovered_by_cases"] > check["recovered_by_transitions"]
     # the cases are added to the R the flip's trials recovered with, nothing else of it changes
     assert fitted.transitions == trained.transitions and fitted.gaits == trained.gaits
-    # a case keeps the R's own transitions where they stood, else the one hop its search found
-    searched = [c for c in fitted.cases if list(c.transitions) != trained.transitions]
-    assert all(len(c.transitions) == recovery_cases.CASE_TRANSITIONS for c in searched)
     context = dict(perform.run_skills(run, {"flip"}).context)
     assert json.loads(context["recovery-flip"]) == json.loads(met.read_text())
     # the flip's own trials carried the R without cases
