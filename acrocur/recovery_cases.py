@@ -61,8 +61,9 @@ def met_landings(
     drawn = robust.request_specs(run_dir, skill, seed=seed, n=n, phase="cases", last_hops=0)
     if drawn is None:
         return []
+    _, specs = drawn
     landings = []
-    for outcome in runner.run(drawn[1]):
+    for outcome in runner.run(specs):
         if not outcome.success or not outcome.landings:
             continue
         before = outcome.landings[-2].state.pitch if len(outcome.landings) > 1 else 0.0
