@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from acrocur import recovery_cases, recovery_fitting, robust, skill_model
+from acrocur import point_qualification, recovery_cases, recovery_fitting, robust, skill_model
 from acrocur.candidates import generalize_phase
 from acrocur.curriculum_plan import CurriculumError, SkillEntry, split_budget
 from acrocur.documents import read_json
@@ -26,6 +26,7 @@ from acrocur.phases.chains import Chains
 from acrocur.phases.explore import Explore
 from acrocur.run_models import recovery_path, trained_recovery_path, trial_context
 from acrocur.runner import Runner
+from acrocur.skill_model import NearestModel
 from acrocur.skills import make_skill
 from acrocur.skills.base import Skill
 from acrocur.stop_signals import StopOnSignals
@@ -33,6 +34,7 @@ from acrocur.trial import TrialOutcome, TrialSpec
 
 ROBUST_SEED = 8  # the seed's last part for the robust reliability's requests
 CASES_SEED = 6  # the seed's last part for the recovery cases' requests and searches
+QUALIFY_SEED = 7  # the seed's last part for the starts the points are qualified from
 
 
 ProgressFn = Callable[[str, str, int, int], None]  # skill, phase, trials done, successes
@@ -170,18 +172,31 @@ class Curriculum:
         cases: tuple[tuple[int, ...], int] | None = None,
     ) -> None:
         """Save a skill's model, fit its recovery cases where it has a verified range and an R
-        of its own (``fit_cases``; ``cases``: its seed and landings), then measure its robust
+        of its own (``fit_cases``; ``cases``: its seed and landings), qualify its points where
+        it is a nearest model (``point_qualification.py``), then measure its robust
         reliability (``robust.py``) and keep it in the model. A resume finds them kept with
-        the same model and does neither again."""
-        path = skill_model.model_path(self.run_dir, skill.name)
-        before = _kept_model(path)
-        fitted = json.loads(json.dumps({**model.to_dict(), "robust": {}}))  # as on disk
-        kept = before.get("robust") or {}
-        if kept.get("requests") == self.robust_requests and {**before, "robust": {}} == fitted:
-            model.robust = kept
-        skill_model.save(self.run_dir, model)
-        if cases is not None and model.verified is not None:
+        the same model and does none of them again."""
+        made = model
+        held = _kept_model(skill_model.model_path(self.run_dir, skill.name))
+        due = cases is not None and model.verified is not None and self.cases_due(skill, made)
+        if held is not None and _as_made(held) == _as_made(made) and not due:
+            model = held  # qualified and measured as it was
+            if model.robust.get("requests") != self.robust_requests:
+                model.robust = {}
+        else:
+            # the points as generalize chose them: the recovery cases are fitted on them
+            model.robust = {}
+            skill_model.save(self.run_dir, model)
+        if due:
             self.fit_cases(skill, model, *cases)
+        if cases is not None and model.verified is not None and _to_qualify(model):
+            self.progress(skill.name, "qualify", self.next_trial, self.successes)
+            qualified = point_qualification.qualify(
+                self.run_dir, skill.name, self.runner, seed=(*seed[:-1], QUALIFY_SEED)
+            )
+            if qualified is not None:
+                model = qualified
+                skill_model.save(self.run_dir, model)
         if model.robust or model.verified is None or not self.robust_requests:
             return
         self.progress(skill.name, "robust", self.next_trial, self.successes)
@@ -192,22 +207,30 @@ class Curriculum:
             model.robust = measured
             skill_model.save(self.run_dir, model)
 
+    def cases_due(self, skill: Skill, model: skill_model.Model) -> bool:
+        """Whether a learned skill whose trials recover with an R fitted for it has no
+        recovery cases fitted for ``model`` yet (RUN/models/recovery-SKILL-met.json names the
+        model it was fitted for)."""
+        path = recovery_path(self.run_dir, skill.name, met=True)
+        if (
+            skill.name not in skill.recovery_skills
+            or trained_recovery_path(self.run_dir, skill.name) is None
+        ):
+            return False
+        digest = recovery_cases.model_digest(model)
+        return not (
+            path.is_file()
+            and skill_model.read(path, kind="recovery").cases_check.get("model") == digest
+        )
+
     def fit_cases(
         self, skill: Skill, model: skill_model.Model, seed: tuple[int, ...], landings: int
     ) -> None:
-        """Fit the recovery cases of a learned skill whose trials recover with an R fitted for
-        it from ``landings`` requests of ``model`` (``recovery_cases.py``), once per model:
-        RUN/models/recovery-SKILL-met.json, which names the model it was fitted for."""
+        """Fit the recovery cases of a learned skill (``cases_due``) from ``landings`` requests
+        of ``model``, the one on disk (``recovery_cases.py``)."""
         path = recovery_path(self.run_dir, skill.name, met=True)
         trained = trained_recovery_path(self.run_dir, skill.name)
-        if skill.name not in skill.recovery_skills or trained is None:
-            return
         digest = recovery_cases.model_digest(model)
-        if (
-            path.is_file()
-            and skill_model.read(path, kind="recovery").cases_check.get("model") == digest
-        ):
-            return
         self.progress(skill.name, "cases", self.next_trial, self.successes)
         met = recovery_cases.met_landings(
             self.run_dir, skill.name, self.runner, seed=seed, n=landings
@@ -306,10 +329,23 @@ class Curriculum:
         return outcomes
 
 
-def _kept_model(path: Path) -> dict[str, Any]:
-    """The model file a skill's model is about to replace, as written; empty where there is
-    none, or one that holds no model: it is fitted again (and its robust reliability measured)."""
+def _kept_model(path: Path) -> skill_model.Model | None:
+    """The model a skill's model is about to replace, as written; None where there is none,
+    or one that holds no model: it is fitted again (and its robust reliability measured)."""
     try:
-        return read_json(path, skill_model.ModelError, "model file")
-    except skill_model.ModelError:
-        return {}
+        return skill_model.model_from_dict(read_json(path, skill_model.ModelError, "model file"))
+    except (skill_model.ModelError, KeyError, TypeError, ValueError):
+        return None
+
+
+def _as_made(model: skill_model.Model) -> dict[str, Any]:
+    """A model as its phase made it, as on disk: without its robust reliability or its points'
+    falls from real starts (``point_qualification.py``)."""
+    if isinstance(model, NearestModel):
+        model = model.unqualified()
+    return json.loads(json.dumps({**model.to_dict(), "robust": {}}))
+
+
+def _to_qualify(model: skill_model.Model) -> bool:
+    """Whether a model's points are still to be qualified: a nearest model's, once."""
+    return isinstance(model, NearestModel) and not model.qualified

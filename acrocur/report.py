@@ -87,6 +87,8 @@ def build(run_dir: Path) -> dict[str, Any]:
             entry["robust"] = {k: v for k, v in model.robust.items() if k != "trials"}
         entry["validation_trials"] = model.validation.get("trials", 0)
         entry["anchors"] = len(getattr(model, "anchors", None) or getattr(model, "points", []))
+        if getattr(model, "qualified", None):
+            entry["qualified"] = model.qualified  # how its points held from real starts
         entry["status"] = status_of(model)
         # task parameters a request does not set (a hop-flip's or hop-roll's height), and what
         # they came to over the verified range

@@ -39,7 +39,7 @@ def draw(
     requests = []
     for _ in range(n):
         body = _body(skill, models, rng)
-        requests.append([_start(body[0], models, rng), *body])
+        requests.append([start_link(body[0], models, rng), *body])
     return requests
 
 
@@ -54,10 +54,10 @@ def _body(skill: str, models: dict[str, Any], rng: np.random.Generator) -> list[
     return [_link(name, models[name], rng) for name in names]
 
 
-def _start(first: str, models: dict[str, Any], rng: np.random.Generator) -> str:
-    """The start before a request whose first link is ``first``: a stand before a flip, else
-    hops from rest at a random speed of hop's verified range."""
-    if first.startswith("flip:"):
+def start_link(first: str, models: dict[str, Any], rng: np.random.Generator) -> str:
+    """The start before a request whose first link is ``first`` (a link, or a skill's name): a
+    stand before a flip, else hops from rest at a random speed of hop's verified range."""
+    if first.split(":")[0] == "flip":
         return f"{STAND}:time={rng.uniform(*STAND_RANGE)!r}"
     lo, hi = models["hop"].range["speed"]
     hops = int(rng.integers(PRE_HOPS[0], PRE_HOPS[1] + 1))

@@ -13,6 +13,7 @@ trials behind it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,11 +31,17 @@ from acrocur.recovery import RecoveryModel
 MODELS = "models"
 
 
+# What each real start a point fell from (``point_qualification.py``) adds to its squared
+# distance from a request, in scales squared: one fall weighs as much as one scale away
+FELL_COST = 1.0
+
+
 @dataclass(frozen=True)
 class Point:
     values: tuple[float, ...]  # the parameters its trial had, in the model's ``params`` order
     action: Action
     trial_id: int
+    fell: int = 0  # real starts it fell from, once its model is qualified (point_qualification)
 
 
 @dataclass
@@ -65,6 +72,9 @@ class NearestModel:
     # hop-flip's or hop-roll's height from its length), so its verified box leaves them out
     free: tuple[str, ...] = ()
     robust: dict[str, Any] = field(default_factory=dict)  # robust.measure's, once measured
+    # How its points were judged from real starts (``point_qualification.py``; each point's
+    # falls in ``Point.fell``); empty before they are.
+    qualified: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.params = tuple(self.params)
@@ -75,6 +85,7 @@ class NearestModel:
             len(self.points), len(self.params)
         )
         self._scale = np.array([self.scales[k] for k in self.params], dtype=float)
+        self._fell = np.array([p.fell for p in self.points], dtype=float)
 
     @property
     def range(self) -> dict[str, list[float]] | None:
@@ -89,7 +100,8 @@ class NearestModel:
         """The point nearest in the task parameters among those whose initial conditions lie
         within one scale of the request's (the approach is the point's own, so only the task
         parameters' error is the outcome's); all points where none does. Parameters the
-        request leaves out (a free one) count for nothing."""
+        request leaves out (a free one) count for nothing; each real start a point fell from
+        counts as ``FELL_COST`` more (``point_qualification.py``)."""
         asked = [i for i, k in enumerate(self.params) if k in request]
         q = np.array([request[self.params[i]] for i in asked], dtype=float)
         d = (self._x[:, asked] - q) / self._scale[asked]
@@ -98,13 +110,26 @@ class NearestModel:
         near = (np.abs(d[:, is_init]) <= 1.0).all(axis=1)
         if not near.any():
             d2, near = (d**2).sum(axis=1), np.ones(len(d2), dtype=bool)
+        d2 = d2 + FELL_COST * self._fell
         return self.points[int(np.where(near, d2, np.inf).argmin())]  # ties: the earliest trial
 
     def answer(self, request: dict[str, float]) -> Action:
         return self.nearest(request).action
 
+    def judged(self, fell: dict[int, int], qualified: dict[str, Any]) -> NearestModel:
+        """This model with its points judged from real starts: ``fell``, the starts each point
+        (by trial id) fell from; ``qualified``, how they were judged. Its robust reliability
+        is unmeasured."""
+        points = [dataclasses.replace(p, fell=fell[p.trial_id]) for p in self.points]
+        return dataclasses.replace(self, points=points, qualified=qualified, robust={})
+
+    def unqualified(self) -> NearestModel:
+        """This model as its generalize phase made it: every point's falls forgotten."""
+        points = [dataclasses.replace(p, fell=0) for p in self.points]
+        return dataclasses.replace(self, points=points, qualified={})
+
     def add(self, point: Point) -> None:
-        """Take one more success (a later trial than every point's)."""
+        """Take one more success (a later trial than every point's), before any is judged."""
         self.points.append(point)
         self.__post_init__()
 
@@ -143,9 +168,15 @@ class NearestModel:
             "query": self.query,
             "trial_ids": [p.trial_id for p in self.points],
             "points": [
-                {"values": list(p.values), "trial_id": p.trial_id, "action": p.action.to_list()}
+                {
+                    "values": list(p.values),
+                    "trial_id": p.trial_id,
+                    "action": p.action.to_list(),
+                    **({"fell": p.fell} if self.qualified else {}),
+                }
                 for p in self.points
             ],
+            **({"qualified": self.qualified} if self.qualified else {}),
         }
 
     @classmethod
@@ -156,7 +187,12 @@ class NearestModel:
             params=tuple(d["params"]),
             scales=d["scales"],
             points=[
-                Point(tuple(p["values"]), Action.from_list(p["action"]), p["trial_id"])
+                Point(
+                    tuple(p["values"]),
+                    Action.from_list(p["action"]),
+                    p["trial_id"],
+                    int(p.get("fell", 0)),
+                )
                 for p in d["points"]
             ],
             verified={k: tuple(v) for k, v in rng.items()} if rng else None,
@@ -167,6 +203,7 @@ class NearestModel:
             init_params=tuple(d.get("init_params", ())),
             free=tuple(d.get("free", ())),
             robust=d.get("robust", {}),
+            qualified=d.get("qualified", {}),
         )
 
 

@@ -70,3 +70,14 @@ def learn_small(
 def learned_run(tmp_path_factory) -> Path:
     """A 240-trial hop run on C1: small, but every phase runs and a model is written."""
     return learn_small(tmp_path_factory.mktemp("runs") / "c1")
+
+
+@pytest.fixture(scope="session")
+def hop_flip_skill_run(tmp_path_factory) -> Path:
+    """Hop (240), flip (240), then hop-flip (960 trials): hop-flip's phases on real models, its
+    points qualified from real starts."""
+    return learn_small(
+        tmp_path_factory.mktemp("runs") / "hopflip",
+        skills=["hop", "flip", "hop-flip"],
+        trials=1440,
+    )

@@ -39,16 +39,6 @@ from acrocur.skills.sequence import LEANING
 from acrocur.trial import TrialSpec
 
 
-@pytest.fixture(scope="module")
-def hop_flip_skill_run(tmp_path_factory):
-    """Hop (240), flip (240), then hop-flip (960 trials): hop-flip's phases on real models."""
-    return learn_small(
-        tmp_path_factory.mktemp("runs") / "hopflip",
-        skills=["hop", "flip", "hop-flip"],
-        trials=1440,
-    )
-
-
 def test_the_default_curriculum_is_the_papers_order_and_split():
     plan = load_plan(DEFAULT_PLAN)
     assert [e.name for e in plan] == ["hop", "flip", "hop-flip", "hop-roll", "acrobatics"]

@@ -35,18 +35,10 @@ BINS = (0.0, 0.01, 0.34, 0.67, 0.99, 1.01)  # shares of the starts a point held 
 LABELS = ("none", "up to 1/3", "up to 2/3", "most", "all")
 
 
-def starts_of(points, models, starts: int, seed: int) -> list[list[str]]:
+def starts_of(skill: str, points, models, starts: int, seed: int) -> list[list[str]]:
     """Per point, ``starts`` start links (hops from rest), drawn as robust reliability's."""
     rng = np.random.default_rng(seed)
-    lo, hi = models["hop"].range["speed"]
-    few, most = robust.PRE_HOPS
-    return [
-        [
-            f"hop:speed={rng.uniform(lo, hi)!r},hops={int(rng.integers(few, most + 1))}"
-            for _ in range(starts)
-        ]
-        for _ in points
-    ]
+    return [[robust.start_link(skill, models, rng) for _ in range(starts)] for _ in points]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -83,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         pool[i] for i in np.linspace(0, len(pool) - 1, min(args.points, len(pool))).astype(int)
     ]
     specs = []
-    drawn = starts_of(picked, skills.models, args.starts, args.seed)
+    drawn = starts_of(args.skill, picked, skills.models, args.starts, args.seed)
     for point, starts in zip(picked, drawn, strict=True):
         speed = point.values[0]
         for start in starts:
