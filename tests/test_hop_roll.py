@@ -198,7 +198,9 @@ def test_a_hop_roll_is_asked_for_its_speed_and_length_and_says_its_height(hop_ro
         assert set(model.verified) == {"speed", "length"}
         lo, hi = model.validation["follows"]["height"]
         assert lo <= hi
-    point = model.points[len(model.points) // 2]
+    # a point that held from every real start it was qualified from: asked for its own values,
+    # no other point is nearer (a point that fell may give way to a near one that held)
+    point = next(p for p in model.points[len(model.points) // 2 :] + model.points if not p.fell)
     speed, length, height = point.values
     answer = learning.query(hop_roll_run, "hop-roll", {"speed": speed, "length": length})
     assert answer["follows"] == ["height"] and answer["action"] == point.action.to_list()
