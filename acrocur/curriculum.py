@@ -178,7 +178,8 @@ class Curriculum:
         the same model and does none of them again."""
         made = model
         held = _kept_model(skill_model.model_path(self.run_dir, skill.name))
-        due = cases is not None and model.verified is not None and self.cases_due(skill, made)
+        learned = cases is not None and made.verified is not None  # a skill's, with a range
+        due = learned and self.cases_due(skill, made)
         if held is not None and _as_made(held) == _as_made(made) and not due:
             model = held  # qualified and measured as it was
             if model.robust.get("requests") != self.robust_requests:
@@ -189,7 +190,7 @@ class Curriculum:
             skill_model.save(self.run_dir, model)
         if due:
             self.fit_cases(skill, model, *cases)
-        if cases is not None and model.verified is not None and _to_qualify(model):
+        if learned and _to_qualify(model):
             self.progress(skill.name, "qualify", self.next_trial, self.successes)
             qualified = point_qualification.qualify(
                 self.run_dir, skill.name, self.runner, seed=(*seed[:-1], QUALIFY_SEED)

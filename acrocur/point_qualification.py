@@ -50,16 +50,26 @@ def performs(
     if not isinstance(model, NearestModel) or not model.range or not hop.range:
         return None
     model = model.unqualified()
-    rng = np.random.default_rng(seed)
+    specs = point_specs(
+        skill, model.points, skills, starts=starts, rng=np.random.default_rng(seed), phase="qualify"
+    )
+    return model, specs
+
+
+def point_specs(
+    skill: str, points, skills: perform.RunSkills, *, starts: int, rng, phase: str
+) -> list:
+    """Perform specs of ``points`` of ``skill``, ``starts`` for each in turn: its own action
+    and αv, each after a start drawn from ``rng`` (``robust.start_link``)."""
     specs = []
-    for point in model.points:
-        speed = point.values[model.params.index("speed")]
+    for point in points:
+        speed = point.values[0]  # a nearest model's initial condition comes first: αv
         for _ in range(starts):
             links = [robust.start_link(skill, skills.models, rng), f"{skill}:speed={speed!r}"]
             chain = perform.resolve(perform.parse(links), skills.models)
             chain[1].update(action=point.action.to_list(), init={"speed": speed})
-            specs.append(perform.spec_of(chain, skills, trial_id=len(specs), phase="qualify"))
-    return model, specs
+            specs.append(perform.spec_of(chain, skills, trial_id=len(specs), phase=phase))
+    return specs
 
 
 def judged(

@@ -26,19 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from acrocur import perform, robust, run_folder, skill_model
+from acrocur import perform, point_qualification, run_folder, skill_model
 from acrocur.runner import make_runner
 from acrocur.skills import UnknownSkill, skill_class
 from acrocur.skills.from_hop import FromHop
 
 BINS = (0.0, 0.01, 0.34, 0.67, 0.99, 1.01)  # shares of the starts a point held from
 LABELS = ("none", "up to 1/3", "up to 2/3", "most", "all")
-
-
-def starts_of(skill: str, points, models, starts: int, seed: int) -> list[list[str]]:
-    """Per point, ``starts`` start links (hops from rest), drawn as robust reliability's."""
-    rng = np.random.default_rng(seed)
-    return [[robust.start_link(skill, models, rng) for _ in range(starts)] for _ in points]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,16 +68,10 @@ def main(argv: list[str] | None = None) -> int:
     picked = [
         pool[i] for i in np.linspace(0, len(pool) - 1, min(args.points, len(pool))).astype(int)
     ]
-    specs = []
-    drawn = starts_of(args.skill, picked, skills.models, args.starts, args.seed)
-    for point, starts in zip(picked, drawn, strict=True):
-        speed = point.values[0]
-        for start in starts:
-            chain = perform.resolve(
-                perform.parse([start, f"{args.skill}:speed={speed!r}"]), skills.models
-            )
-            chain[1].update(action=point.action.to_list(), init={"speed": speed})
-            specs.append(perform.spec_of(chain, skills, trial_id=len(specs), phase="probe"))
+    rng = np.random.default_rng(args.seed)
+    specs = point_qualification.point_specs(
+        args.skill, picked, skills, starts=args.starts, rng=rng, phase="probe"
+    )
     morph = run_folder.stored_morphology(doc)
     runner = make_runner(morph, doc["timestep"], args.workers)
     try:
