@@ -14,7 +14,7 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from acrocur import gaits
+from acrocur import gait_search, gaits
 from acrocur.atomic_file import write_text
 from acrocur.experience_log import model_text
 from acrocur.morphology import Morphology
@@ -47,7 +47,7 @@ def gait_library(
     path = model_path(run_dir, GAITS)
     if path.is_file():
         return read(path, kind="gaits")
-    library = gaits.build(Simulator(morph, timestep=timestep), hop)
+    library = gait_search.build(Simulator(morph, timestep=timestep), hop)
     write_text(path, json.dumps(library.to_dict(), indent=1) + "\n")
     return library
 

@@ -770,7 +770,7 @@ def test_hop_flip_recovers_first_with_the_flips_own_recovery_then_with_its_own(
 def _steady_hop_and_recovery(c1, run):
     """(simulator, hop model, the run's hop-flip recovery, the fastest gait of 1 m/s or less,
     the steady landing of that gait)."""
-    from acrocur import gaits, recovery
+    from acrocur import gait_search, recovery
 
     r = recovery.RecoveryModel.from_dict(
         json.loads((run / "models" / "recovery-hop-flip.json").read_text())
@@ -779,7 +779,7 @@ def _steady_hop_and_recovery(c1, run):
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
     lib = r.gaits
     fast = lib.speeds[lib.index(min(1.0, lib.learned_top))]
-    return sim, hop, r, fast, gaits.GaitFinder(sim, hop).steady(fast)
+    return sim, hop, r, fast, gait_search.GaitFinder(sim, hop).steady(fast)
 
 
 def test_a_ramp_repeats_until_its_gait_is_at_the_next_skills_speed(c1, hop_flip_skill_run):

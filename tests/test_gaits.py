@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from acrocur import gaits, recovery, skill_model
+from acrocur import gait_search, gaits, recovery, skill_model
 from acrocur.mjcf import DEFAULT_TIMESTEP
 from acrocur.runner import make_runner
 from acrocur.simulator import Simulator
@@ -17,7 +17,7 @@ from acrocur.skills import make_skill
 def library(c1, learned_run):
     hop = skill_model.load(learned_run, "hop")
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
-    return hop, gaits.build(sim, hop, top=hop.verified[1] + 0.3)
+    return hop, gait_search.build(sim, hop, top=hop.verified[1] + 0.3)
 
 
 def test_every_gait_returns_to_its_own_landing_at_its_speed(c1, library):
@@ -26,21 +26,21 @@ def test_every_gait_returns_to_its_own_landing_at_its_speed(c1, library):
     assert lib.speeds == sorted(lib.speeds) and len(lib.speeds) >= 3
     assert lo - 0.1 <= lib.speeds[0] and lib.learned_top <= hi + 1e-9
     assert lib.speeds[-1] > lib.learned_top, "the continuation found no faster gait"
-    finder = gaits.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop)
+    finder = gait_search.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop)
     base = finder.steady(lib.learned_top)
     for i, v in enumerate(lib.speeds):
         if v <= lib.learned_top:
             continue  # (a learned gait's fixed point is measured from its own steady landing)
         e, p = np.array(lib.e[i]), np.array(lib.p[i])
         e1, speed = finder.one_hop(base, e, p)
-        assert np.abs(e1 - e).max() <= gaits.FIXED_POINT_TOLERANCE
+        assert np.abs(e1 - e).max() <= gait_search.FIXED_POINT_TOLERANCE
         assert speed == pytest.approx(v, abs=0.02)
 
 
 def test_the_feedback_holds_the_fastest_gait_from_a_perturbed_landing(c1, library):
     hop, lib = library
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
-    finder = gaits.GaitFinder(sim, hop)
+    finder = gait_search.GaitFinder(sim, hop)
     i = len(lib.speeds) - 1
     rng = np.random.default_rng(0)
     stood = []
@@ -79,7 +79,7 @@ def test_a_ramp_reaches_each_gait_from_its_neighbours_landing(c1, library):
     def lands_on(i: int, j: int) -> bool:
         sim.reset(*lib.landing_pose(sim, lib.speeds[i]))
         start = sim.physics.state()
-        hops = gaits.LINK_HOPS
+        hops = gait_search.LINK_HOPS
 
         def control(landing, k):
             if landing is None:
@@ -90,17 +90,76 @@ def test_a_ramp_reaches_each_gait_from_its_neighbours_landing(c1, library):
         # the build judged it placed elsewhere on the flat ground (its own steady landing):
         # the same state but for x, and a marginal link can end on either side of the line
         off = lib.off(lib.speeds[j], ep.landings[-1].state)
-        return ep.completed and off < 2 * gaits.LINK_TOLERANCE
+        return ep.completed and off < 2 * gait_search.LINK_TOLERANCE
 
     n = len(lib.speeds)
     assert all(lands_on(i, i) for i in range(n))
     assert all(lands_on(i, i + 1) and lands_on(i + 1, i) for i in range(n - 1))
 
 
+def test_a_ramp_holds_the_mix_halfway_between_two_gaits(c1, library):
+    """A ramp moves its gait in steps smaller than the library's (a mix of the two around it):
+    hops on the mix halfway between two neighbours, from either's landing, hold on it."""
+    _, lib = library
+    sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
+    ends = []
+    for a, b in zip(lib.speeds, lib.speeds[1:], strict=False):
+        half = (a + b) / 2
+        for start in (a, b):
+            sim.reset(*lib.landing_pose(sim, start))
+            first = lib.hop_at(start, sim.physics.state())
+
+            def control(landing, k, half=half, first=first):
+                if landing is None:
+                    return first
+                return lib.hop_at(half, landing.state) if k <= gait_search.HOLD_HOPS else None
+
+            ep = sim.run(control)
+            assert ep.completed, f"fell on the mix at {half:.3f} m/s from {start} m/s"
+            ends.append(lib.off(half, ep.landings[-1].state))
+    # placed on the figure at rest, not on the landing the build judged it on (as above): a
+    # landing a physics step earlier or later can bounce once, so most, not all, end on the mix
+    near = np.mean(np.array(ends) < 2 * gait_search.HOLD_TOLERANCE)
+    assert near >= 0.8, f"{near:.0%} of the mixes ended on them: {np.round(ends, 2)}"
+
+
+def test_a_gait_whose_gain_fails_gets_one_that_holds(c1, library):
+    """The hold check, on a real hop model: a gait given the opposite of its gain (its feedback
+    pushes a landing away) is given another gain, which holds it from its neighbours' landings
+    over ``HOLD_HOPS``, or else is dropped; the others keep theirs."""
+    hop, lib = library
+    finder = gait_search.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop)
+    found = {v: tuple(np.array(x) for x in lib.at(v)) for v in lib.speeds}
+    bases = {v: finder.steady(v) for v in lib.speeds if v <= lib.learned_top}
+    bases = {v: s for v, s in bases.items() if s is not None}
+    assert len(found) >= 3 and bases
+    bad = lib.speeds[len(lib.speeds) // 2]
+    e, p, K = found[bad]
+    found[bad] = (e, p, -K)
+    before = dict(found)
+    gait_search._held(finder, found, bases)
+    for v, gait in found.items():
+        if v in before and v != bad:
+            np.testing.assert_array_equal(gait[2], before[v][2])
+    if bad in found:
+        assert not np.array_equal(found[bad][2], -K)
+        base = bases[min(bases, key=lambda u: abs(u - bad))]
+        speeds = sorted(found)
+        i = speeds.index(bad)
+        for near in (speeds[i - 1], speeds[i + 1]) if 0 < i < len(speeds) - 1 else ():
+            assert finder.lands_on(
+                base,
+                found[near][:2],
+                found[bad],
+                hops=gait_search.HOLD_HOPS,
+                tolerance=gait_search.HOLD_TOLERANCE,
+            )
+
+
 def test_a_steady_hops_landing_is_on_its_own_gait_and_off_the_others(c1, library):
     hop, lib = library
     v = lib.speeds[lib.index(min(1.0, lib.learned_top))]
-    landing = gaits.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop).steady(v)
+    landing = gait_search.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop).steady(v)
     far = max(lib.speeds, key=lambda u: abs(u - v))  # a gait at least 0.3 m/s away
     assert abs(far - v) >= 0.3
     assert lib.off(v, landing) <= recovery.SETTLED < lib.off(far, landing)
@@ -133,7 +192,7 @@ def test_recovery_scores_are_the_same_on_the_workers_as_in_this_process(c1, libr
     moves = [space.from_unit(np.full(space.dim, 0.5))] * recovery.TRANSITIONS
     model = recovery.RecoveryModel(moves, lib, 1.0)
     sim = Simulator(c1, timestep=DEFAULT_TIMESTEP)
-    finder = gaits.GaitFinder(sim, hop)
+    finder = gait_search.GaitFinder(sim, hop)
     landings = [finder.steady(v) for v in (lib.speeds[0], lib.learned_top)]
     items = [(model.to_dict(), s) for s in landings]
     serial = make_runner(c1, DEFAULT_TIMESTEP, 1).map(recovery._held_out, items)

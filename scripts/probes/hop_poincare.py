@@ -31,7 +31,8 @@ import numpy as np
 
 from acrocur import learning, skill_model
 from acrocur.experience_log import as_dicts, connect, landing_state
-from acrocur.gaits import SETTLE_HOPS, GaitFinder, action, landing_vector
+from acrocur.gait_search import SETTLE_HOPS, GaitFinder
+from acrocur.gaits import action, landing_vector
 from acrocur.simulator import Simulator
 
 
