@@ -253,8 +253,12 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
                 break
     _link(finder, found, bases)
     learned_top, slowest = max(bases), min(bases)
-    _continue(finder, found, bases[learned_top], learned_top, top)
-    _continue(finder, found, bases[slowest], slowest, max(lo, MIN_SPEED))
+    # the limits on the lattice the steps keep to (GRID halved down to MIN_STEP)
+    faster, slower = _on_steps(top, math.floor), _on_steps(max(lo, MIN_SPEED), math.ceil)
+    if faster > learned_top:
+        _continue(finder, found, bases[learned_top], learned_top, faster)
+    if slower < slowest:
+        _continue(finder, found, bases[slowest], slowest, slower)
     _held(finder, found, bases)
     speeds = sorted(found)
     return GaitLibrary(
@@ -262,20 +266,29 @@ def build(sim: Simulator, hop, *, top: float = FAST_TOP) -> GaitLibrary:
         [found[s][0].tolist() for s in speeds],
         [found[s][1].tolist() for s in speeds],
         [found[s][2].tolist() for s in speeds],
-        max((v for v in speeds if v <= learned_top), default=speeds[0]),
+        max((v for v in bases if v in found), default=speeds[0]),
     )
 
 
+def _on_steps(v: float, rounding) -> float:
+    """``v`` (m/s) rounded by ``rounding`` (math.floor or math.ceil) to a whole number of
+    ``MIN_STEP``."""
+    return round(rounding(round(v / MIN_STEP, 6)) * MIN_STEP, 4)
+
+
 def _continue(finder: GaitFinder, found: dict, base: FigureState, v: float, limit: float) -> None:
-    """Gaits by continuation from gait ``v`` (m/s) to ``limit`` in steps of ``GRID`` (the last
-    one shorter), each linked to the one before, halved where a step finds none (down to
-    ``MIN_STEP``); ``found`` is changed in place, every gait placed on ``base``."""
+    """Gaits by continuation from gait ``v`` (m/s) to ``limit`` (m/s, a whole number of
+    ``MIN_STEP``) in steps of ``GRID``, the last one shorter, each linked to the one before,
+    halved where a step finds none (down to ``MIN_STEP``); ``found`` is changed in place, every
+    gait placed on ``base``."""
     e, p = found[v][:2]
     sign = 1.0 if limit > v else -1.0
     previous: tuple[np.ndarray, float] | None = None  # the gait before (x, the step to here)
     step = GRID
     while sign * (limit - v) > 1e-9:
         target = round(v + sign * min(step, sign * (limit - v)), 4)
+        if target == v:
+            break  # a limit off the steps' lattice: as near as they come
         # a secant guess from the last two gaits where they were a step like this apart
         x = np.concatenate([e, p])
         guess = 2 * x - previous[0] if previous is not None and previous[1] == step else x
@@ -360,7 +373,8 @@ def _held(finder: GaitFinder, found: dict, bases: dict) -> None:
 
     speeds = sorted(found)
     learned = sorted(bases)
-    # from the middle, since a weak gait at one end would otherwise drop every gait after it
+    # from the middle: a gait no gain holds drops the gaits beyond it on its side (each is held
+    # from the last one kept), so the walk starts where the learned gaits are
     middle = speeds.index(learned[len(learned) // 2])
     up = _held_side(finder, found, base_of, speeds[middle:], [])
     _held_side(finder, found, base_of, speeds[middle::-1], up[1:2])
@@ -417,12 +431,15 @@ def _held_gait(
 def _halfway(finder: GaitFinder, found: dict, base_of, a: float, b: float) -> None:
     """Where the mix of gaits ``a`` and ``b`` (m/s) halfway between them does not hold from
     either's landing, the gait solved there from it (held, :func:`_held_gait`), and so on
-    between it and each; nothing where the two are ``2 * MIN_STEP`` apart or none is found
-    (a ramp then crosses the mix as it may). ``found`` is changed in place."""
+    between it and each; nothing where the two are less than ``2 * MIN_STEP`` apart or none is
+    found (a ramp then crosses the mix as it may). The gait added is held from ``a``'s and
+    ``b``'s landings; theirs from its are not checked again. ``found`` is changed in place."""
+    if b - a < 2 * MIN_STEP - 1e-9:
+        return
     v = round((a + b) / 2, 4)
     mix = tuple((x + y) / 2 for x, y in zip(found[a], found[b], strict=True))
     base = base_of(v)
-    if _holds(finder, base, [found[a], found[b]], mix) or b - a < 2 * MIN_STEP - 1e-9:
+    if _holds(finder, base, [found[a], found[b]], mix):
         return
     solved = finder.solve(base, mix[0], mix[1], v)
     if solved is None or (K := _gain(finder, base, *solved)) is None:

@@ -268,12 +268,12 @@ def test_a_hop_none_of_whose_gaits_settles_leaves_the_flip_recovering_by_the_rul
 ):
     """As on C5 (seed 1), whose firm-ground hops of 0.05-0.49 m/s have no gait that settles:
     no R can be fitted, and the run goes on, every flip recovering by the rule."""
-    from acrocur import gaits
+    from acrocur import gait_search, gaits
 
     def no_gait(sim, hop, **kw):
         raise gaits.NoGait("the hop model has no gait that settles within its verified range")
 
-    monkeypatch.setattr(gaits, "build", no_gait)
+    monkeypatch.setattr(gait_search, "build", no_gait)
     run = learn_small(tmp_path / "nogait", skills=["hop", "flip"], trials=480)
     flips = [s for specs, _ in read_batches(run).values() for s in specs if s.skill == "flip"]
     assert len(flips) == 240

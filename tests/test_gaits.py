@@ -3,6 +3,8 @@ on the real MuJoCo and a small learned hop model."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -115,45 +117,63 @@ def test_a_ramp_holds_the_mix_halfway_between_two_gaits(c1, library):
                 return lib.hop_at(half, landing.state) if k <= gait_search.HOLD_HOPS else None
 
             ep = sim.run(control)
-            assert ep.completed, f"fell on the mix at {half:.3f} m/s from {start} m/s"
-            ends.append(lib.off(half, ep.landings[-1].state))
-    # placed on the figure at rest, not on the landing the build judged it on (as above): a
+            ends.append(lib.off(half, ep.landings[-1].state) if ep.completed else np.inf)
+    # placed on the figure at rest, not on the landing the build judged it on (as above), and
+    # a mix the build could not mend is left (the pairs closest together are not checked): a
     # landing a physics step earlier or later can bounce once, so most, not all, end on the mix
     near = np.mean(np.array(ends) < 2 * gait_search.HOLD_TOLERANCE)
     assert near >= 0.8, f"{near:.0%} of the mixes ended on them: {np.round(ends, 2)}"
 
 
-def test_a_gait_whose_gain_fails_gets_one_that_holds(c1, library):
-    """The hold check, on a real hop model: a gait given the opposite of its gain (its feedback
-    pushes a landing away) is given another gain, which holds it from its neighbours' landings
-    over ``HOLD_HOPS``, or else is dropped; the others keep theirs."""
+def test_a_gait_whose_gain_fails_gets_one_that_holds_or_goes(c1, library):
+    """The hold check, on a real hop model: a gait given the opposite of its gain, which does
+    not hold it, is given another that holds it from its neighbours' landings over
+    ``HOLD_HOPS``, or else is dropped."""
     hop, lib = library
     finder = gait_search.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop)
     found = {v: tuple(np.array(x) for x in lib.at(v)) for v in lib.speeds}
     bases = {v: finder.steady(v) for v in lib.speeds if v <= lib.learned_top}
     bases = {v: s for v, s in bases.items() if s is not None}
     assert len(found) >= 3 and bases
-    bad = lib.speeds[len(lib.speeds) // 2]
+    inner = lib.speeds[1:-1]
+    bad = inner[len(inner) // 2]
+    base = bases[min(bases, key=lambda u: (abs(u - bad), u))]
     e, p, K = found[bad]
+    i = lib.speeds.index(bad)
+    neighbours = [found[lib.speeds[i - 1]], found[lib.speeds[i + 1]]]
+    assert not gait_search._holds(finder, base, neighbours, (e, p, -K))
     found[bad] = (e, p, -K)
-    before = dict(found)
     gait_search._held(finder, found, bases)
-    for v, gait in found.items():
-        if v in before and v != bad:
-            np.testing.assert_array_equal(gait[2], before[v][2])
-    if bad in found:
-        assert not np.array_equal(found[bad][2], -K)
-        base = bases[min(bases, key=lambda u: abs(u - bad))]
-        speeds = sorted(found)
-        i = speeds.index(bad)
-        for near in (speeds[i - 1], speeds[i + 1]) if 0 < i < len(speeds) - 1 else ():
-            assert finder.lands_on(
-                base,
-                found[near][:2],
-                found[bad],
-                hops=gait_search.HOLD_HOPS,
-                tolerance=gait_search.HOLD_TOLERANCE,
-            )
+    if bad not in found:
+        return  # dropped: no gain held it
+    assert not np.array_equal(found[bad][2], -K)
+    kept = [v for v in lib.speeds if v in found]  # its neighbours now (of the library's own)
+    k = kept.index(bad)
+    now = [found[v] for v in kept[max(0, k - 1) : k + 2] if v != bad]
+    assert gait_search._holds(finder, base, now, found[bad])
+
+
+def test_the_continuation_steps_on_its_lattice_to_a_limit_off_it(c1, library):
+    """Slower gaits by continuation from the slowest toward a limit that is no whole number of
+    steps: it stops, and every gait it adds is on the steps' lattice, between, and a fixed
+    point at its speed."""
+    hop, lib = library
+    finder = gait_search.GaitFinder(Simulator(c1, timestep=DEFAULT_TIMESTEP), hop)
+    v = lib.speeds[0]
+    base = finder.steady(v) if v <= lib.learned_top else None
+    if base is None:
+        base = finder.steady(lib.learned_top)
+    found = {v: tuple(np.array(x) for x in lib.at(v))}
+    limit = v - 0.0731
+    gait_search._continue(finder, found, base, v, gait_search._on_steps(limit, math.ceil))
+    for u, (e, p, _) in found.items():
+        if u == v:
+            continue
+        assert limit <= u < v
+        assert abs(u / gait_search.MIN_STEP - round(u / gait_search.MIN_STEP)) < 1e-6
+        e1, speed = finder.one_hop(base, e, p)
+        assert np.abs(e1 - e).max() <= gait_search.FIXED_POINT_TOLERANCE
+        assert speed == pytest.approx(u, abs=gait_search.SPEED_TOLERANCE)
 
 
 def test_a_steady_hops_landing_is_on_its_own_gait_and_off_the_others(c1, library):

@@ -13,8 +13,8 @@ angle and log-stiffness). It prints the largest |eigenvalues| of A (below 1: the
 locally stable) and of A − BK, K the discrete LQR gain; then speed changes from steady hops,
 with the action switched at once (open loop) and with a ramp of
 0.1 m/s per hop in which each hop's action is corrected by its gait's K from the landing state.
-A diagnostic (docs/decisions.md, "Recovery"); the curriculum's gait library (acrocur/gaits.py)
-is built from the same linearisation.
+A diagnostic (docs/decisions.md, "Recovery"); the curriculum's gait library
+(acrocur/gait_search.py) is built from the same linearisation.
 
 Example:
   .venv/bin/python scripts/probes/hop_poincare.py runs/c1
