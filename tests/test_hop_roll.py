@@ -246,15 +246,16 @@ def test_the_outcome_spread_runs_small_changes_of_logged_rolls_again(hop_roll_ru
 
 
 def test_an_achieve_still_searching_a_share_in_fits_its_own_recovery_there(tmp_path, monkeypatch):
-    """With the share at 5 % the hop-roll's achieve is still searching when it comes (on seed
-    3 its achieve runs 273 trials, and its own R is fitted after 49; on seed 2 the achieve
-    succeeds before enough rolls turned fully): its own R is fitted there from its full-turn
-    landings, the rest of the achieve and the whole explore recover with it, and none is
-    fitted again."""
+    """With the share at 5 % and 4 full-turn landings enough, the hop-roll's achieve is still
+    searching when the share comes (on seed 5 its achieve runs 96 trials, and its own R is
+    fitted after 49; on seed 3 the achieve succeeds in 32): its own R is fitted there from its
+    full-turn landings, the rest of the achieve and the whole explore recover with it, and none
+    is fitted again."""
     from acrocur.skills.hop_roll import HopRoll
 
     monkeypatch.setattr(HopRoll, "refits_recovery_at", 0.05)
-    run = learn_small(tmp_path / "early", **{**PLAN, "seed": 3})
+    monkeypatch.setattr(recovery, "MIN_FIT_LANDINGS", 4)
+    run = learn_small(tmp_path / "early", **{**PLAN, "seed": 5})
     own_text, own = _recovery(run, own=True)
     rolls = _rolls(run)
     achieve = [s for s, _ in rolls if s.phase == "achieve"]
