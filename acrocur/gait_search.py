@@ -113,9 +113,17 @@ class GaitFinder:
         s = ep.landings[0].state
         return landing_vector(s), (s.com_x - start.com_x) / (s.time - start.time)
 
-    def linearise(self, base: FigureState, e0: np.ndarray, p0: np.ndarray, *, step: float = 1.0):
-        """(A, B, K) of the one-hop map at (e0, p0), by central differences of ``step`` times
-        the usual steps (``STATE_STEP``, ``PARAM_STEP``); K the LQR gain (:func:`lqr`)."""
+    def linearise(self, base: FigureState, e0: np.ndarray, p0: np.ndarray):
+        """(A, B, K) of the one-hop map at (e0, p0): :meth:`jacobians`, and K the LQR gain
+        (:func:`lqr`)."""
+        A, B = self.jacobians(base, e0, p0)
+        return A, B, lqr(A, B)
+
+    def jacobians(
+        self, base: FigureState, e0: np.ndarray, p0: np.ndarray, *, step: float = 1.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of the one-hop map at (e0, p0), by central differences of ``step`` times the
+        usual steps (``STATE_STEP``, ``PARAM_STEP``)."""
 
         def column(de: np.ndarray, dp: np.ndarray, h: float) -> np.ndarray:
             plus = self.one_hop(base, e0 + de, p0 + dp)[0]
@@ -125,7 +133,7 @@ class GaitFinder:
         zero_e, zero_p = np.zeros(6), np.zeros(8)
         A = np.column_stack([column(d, zero_p, d.max()) for d in np.diag(step * STATE_STEP)])
         B = np.column_stack([column(zero_e, d, d.max()) for d in np.diag(step * PARAM_STEP)])
-        return A, B, lqr(A, B)
+        return A, B
 
     def solve(
         self, base: FigureState, e: np.ndarray, p: np.ndarray, v: float
@@ -413,18 +421,21 @@ def _held_gait(
     if _holds(finder, base, starts, gait):
         return gait
     e, p = gait[:2]
-    for step in sorted({s for s, _ in GAIN_TRIES}):
-        try:
-            A, B, _ = finder.linearise(base, e, p, step=step)
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
-            continue
-        for weight in (w for s, w in GAIN_TRIES if s == step):
+    maps: dict[float, tuple | None] = {}  # (A, B) by finite-difference step; None: no map
+    for step, weight in GAIN_TRIES:
+        if step not in maps:
             try:
-                tried = (e, p, lqr(A, B, weight))
-            except (ValueError, np.linalg.LinAlgError):
-                continue
-            if _holds(finder, base, starts, tried):
-                return tried
+                maps[step] = finder.jacobians(base, e, p, step=step)
+            except ArithmeticError:  # a hop of the differences fell
+                maps[step] = None
+        if maps[step] is None:
+            continue
+        try:
+            tried = (e, p, lqr(*maps[step], weight))
+        except (ValueError, np.linalg.LinAlgError):
+            continue  # no gain of this weight stabilises it
+        if _holds(finder, base, starts, tried):
+            return tried
     return None
 
 
