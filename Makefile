@@ -21,8 +21,8 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
-# The whole curriculum on C1 (hop, flip, hop-flip, hop-roll, acrobatics; 20,000 trials), about
-# 10 minutes on 2 cores (more on a slower machine); it prints the report at the end.
+# The whole curriculum on C1 (hop, flip, hop-flip, hop-roll, acrobatics; 20,000 trials), 20-40
+# minutes on 2 cores (README.md; more on a slower or busy machine); it prints the report at the end.
 learn: install
 	$(BIN)/acrocur learn $(RUN) --morphology C1 --seed 1
 

@@ -7,9 +7,11 @@ transition hops recovers only some of them. Once a skill is learned, requests dr
 robust reliability draws them (``robust.draw``, from a seed of their own; ``landings_for`` its
 budget) are performed to their landing. On every ``CHECK_EVERY``-th landing the cases are
 checked; on each other one a CMA-ES, from the R's transitions, looks for transition hops that
-stand ``HOPS`` hops and end upright. The solved landings are the cases, kept where they recover
-more of the checked landings than the R's transitions alone (docs/decisions.md, "Recovery
-cases").
+stand ``HOPS`` hops and end upright, from the landing and from ``NEARBY`` landings about it
+(``NEARBY_SCALE``): a landing a sequence meets is never exactly a case's, and hops that stand
+from one landing alone fall from a third of those a fifth of a scale away. The solved landings
+are the cases, kept where they recover more of the checked landings than the R's transitions
+alone (docs/decisions.md, "Recovery cases").
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ HOPS = 8  # hops after the landing a case's transitions must stand, ending uprig
 GENERATIONS = 15
 POPSIZE = 10
 SIGMA = 0.15  # unit-cube step of a case's CMA-ES
+NEARBY = 8  # landings about a case's that its transitions are solved to stand from too
+NEARBY_SCALE = 0.2  # their offset on each axis of the landing vector, in LQR scales (σ)
 PROGRESS_EVERY = 60  # landings searched between progress lines
 
 
@@ -88,31 +92,63 @@ def stands(sim, model: RecoveryModel, landing: FigureState, hops: int = HOPS) ->
     return hops + 1 - sum(over / (over + UPRIGHT) for over in leans)
 
 
+def nearby(sim, landing: FigureState, n: int, seed: tuple[int, ...]) -> list[FigureState]:
+    """``n`` landings about ``landing``: its landing vector moved by a normal offset of
+    ``NEARBY_SCALE`` LQR scales on each axis (``gaits.posed``), from ``seed``."""
+    rng = np.random.default_rng(list(seed))
+    soles, e = gaits.sole_ids(sim), gaits.landing_vector(landing)
+    out = []
+    for _ in range(n):
+        moved = e + rng.normal(0.0, NEARBY_SCALE, e.shape) * gaits.STATE_SCALE
+        sim.reset(*gaits.posed(sim, soles, landing.qpos, landing.qvel, moved))
+        out.append(sim.physics.state())
+    return out
+
+
 def _solve(sim, item) -> list | None:
-    """The transitions (as lists) that stand ``HOPS`` hops upright from a landing: the R's own
-    where they do, else the first a CMA-ES from them finds; None where none does. ``item``: (R
-    dict without cases, the hop's action space, the landing, the search's seed)."""
+    """The transitions (as lists) that stand ``HOPS`` hops upright from a landing and from the
+    most of its ``nearby`` landings: the first that stand from all (the R's own where they
+    do), else of those a CMA-ES from the R's found to stand from the landing, the one that
+    stands the most hops from the nearby ones; None where none stands from the landing.
+    ``item``: (R dict without cases, the hop's action space, the landing, the search's seed)."""
     model_dict, space, landing, seed = item
     base = RecoveryModel.from_dict(model_dict)
     dim = space.dim
     goal = HOPS + 1
+    around = nearby(sim, landing, NEARBY, (*seed, 1))
 
     def model_of(x: np.ndarray) -> RecoveryModel:
         moves = [space.from_unit(x[i * dim : (i + 1) * dim]) for i in range(TRANSITIONS)]
         return dataclasses.replace(base, transitions=moves)
 
-    if stands(sim, base, landing) >= goal:
-        return [a.to_list() for a in base.transitions]
+    def score(model: RecoveryModel) -> tuple[float, bool]:
+        """(minus the hops stood from the landing and, where it stands, the nearby ones' mean;
+        whether it stands from all)."""
+        own = stands(sim, model, landing)
+        if own < goal:
+            return -own, False
+        others = [stands(sim, model, s) for s in around]
+        return -own - float(np.mean(others)), min(others) >= goal
+
     x0 = np.concatenate([space.to_unit(a) for a in base.transitions])
+    best, all_stand = score(base)
+    found = base if best <= -goal else None
+    if all_stand:
+        return [a.to_list() for a in base.transitions]
     es = cmaes.start(x0, SIGMA, POPSIZE, seed)
     for _ in range(GENERATIONS):
         xs = [np.clip(np.asarray(x), 0.0, 1.0) for x in es.ask()]
-        scores = [stands(sim, model_of(x), landing) for x in xs]
-        for x, s in zip(xs, scores, strict=True):
-            if s >= goal:
-                return [a.to_list() for a in model_of(x).transitions]
-        es.tell(xs, [-s for s in scores])
-    return None
+        scores = []
+        for x in xs:
+            model = model_of(x)
+            s, all_stand = score(model)
+            if all_stand:
+                return [a.to_list() for a in model.transitions]
+            if s <= -goal and s < best:
+                best, found = s, model
+            scores.append(s)
+        es.tell(xs, scores)
+    return None if found is None else [a.to_list() for a in found.transitions]
 
 
 def _check(sim, item) -> tuple[bool, bool]:

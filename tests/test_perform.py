@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import learn_small, load_script
@@ -248,3 +250,45 @@ def test_the_cases_come_out_the_same_on_one_worker_as_on_two(run):
     again = recovery_cases.fit(runner, trained, space, landings, seed=seed).to_dict()
     assert again["cases_check"] == {k: v for k, v in stored["cases_check"].items() if k != "model"}
     assert again.get("cases") == stored.get("cases")
+
+
+def test_a_case_is_solved_to_stand_from_the_landings_about_its_own(run):
+    doc = run_folder.read(run)
+    morph = run_folder.stored_morphology(doc)
+    runner = SerialRunner(morph, doc["timestep"])
+    sim = runner.evaluator.sim
+    landings = recovery_cases.met_landings(run, "flip", runner, seed=(doc["seed"], 1, 99), n=12)
+    assert landings
+    landing = landings[0]
+    around = recovery_cases.nearby(sim, landing, recovery_cases.NEARBY, (3, 1))
+    # about a fifth of a scale off on each axis, the sole where it was, the same from the seed
+    e = gaits.landing_vector(landing)
+    assert (
+        0.1
+        < float(np.std([(gaits.landing_vector(s) - e) / gaits.STATE_SCALE for s in around]))
+        < 0.3
+    )
+
+    def sole_z(state: FigureState) -> float:
+        sim.reset(np.array(state.qpos), np.array(state.qvel))
+        return float(sim.physics.data.site_xpos[gaits.sole_ids(sim), 2].min())
+
+    assert all(sole_z(s) == pytest.approx(sole_z(landing), abs=1e-9) for s in around)
+    assert [gaits.landing_vector(s).tolist() for s in around] == [
+        gaits.landing_vector(s).tolist()
+        for s in recovery_cases.nearby(sim, landing, recovery_cases.NEARBY, (3, 1))
+    ]
+    trained = skill_model.read(run_models.trained_recovery_path(run, "flip"), kind="recovery")
+    space = make_skill("hop", morph).space
+    goal = recovery_cases.HOPS + 1
+
+    def nearby_stood(model: RecoveryModel) -> float:
+        return float(np.mean([recovery_cases.stands(sim, model, s) for s in around]))
+
+    moves = recovery_cases._solve(sim, (trained.to_dict(), space, landing, (3,)))
+    assert moves is not None
+    solved = dataclasses.replace(trained, transitions=[Action.from_list(a) for a in moves])
+    assert recovery_cases.stands(sim, solved, landing) >= goal
+    # of what stands from the landing, the solve keeps what stands most from those about it
+    if recovery_cases.stands(sim, trained, landing) >= goal:
+        assert nearby_stood(solved) >= nearby_stood(trained)
