@@ -6,11 +6,12 @@ sequence leaves the figure it lands a little elsewhere, and how often its recove
 differs from point to point. Once the skill's recovery cases are fitted, each point is performed
 ``STARTS`` times, each after a start drawn as robust reliability draws one (hops from rest at a
 random speed of hop's verified range; a seed of its own), with its own action and αv, recovering
-as a sequence does. A request then takes the nearest point with each start a point fell from
-counted as one scale squared of distance more (``skill_model.FELL_COST``): of two points near
-it, the one that held, and a point that fell where no other is near. The verified box and the
-plain reliability stay those validated before; robust reliability is measured after
-(docs/decisions.md, "Qualified points").
+as a sequence does, and judged on target against its own outcome (the task parameters its model
+answers, within the perform's tolerance). A request then takes the nearest point with each start
+a point fell from or came off its outcome from counted as one scale squared of distance more
+(``skill_model.FELL_COST``): of two points near it, the one that held, and a point that fell
+where no other is near. The verified box and the plain reliability stay those validated before;
+robust reliability is measured after (docs/decisions.md, "Qualified points").
 """
 
 from __future__ import annotations
@@ -60,12 +61,24 @@ def point_specs(
     skill: str, points, skills: perform.RunSkills, *, starts: int, rng, phase: str
 ) -> list:
     """Perform specs of ``points`` of ``skill``, ``starts`` for each in turn: its own action
-    and αv, each after a start drawn from ``rng`` (``robust.start_link``)."""
+    and αv, asking its own outcome, each after a start drawn from ``rng``
+    (``robust.start_link``)."""
     specs = []
+    model = skills.models[skill]
     for point in points:
         speed = point.values[0]  # a nearest model's initial condition comes first: αv
+        # a start that lands it elsewhere misleads a request as a fall does (most robust
+        # failures of a hop-flip were off target, docs/decisions.md)
+        task = ",".join(
+            f"{name}={value!r}"
+            for name, value in zip(model.params, point.values, strict=True)
+            if name not in model.init_params and name not in model.free
+        )
         for _ in range(starts):
-            links = [robust.start_link(skill, skills.models, rng), f"{skill}:speed={speed!r}"]
+            links = [
+                robust.start_link(skill, skills.models, rng),
+                f"{skill}:speed={speed!r},{task}",
+            ]
             chain = perform.resolve(perform.parse(links), skills.models)
             chain[1].update(action=point.action.to_list(), init={"speed": speed})
             specs.append(perform.spec_of(chain, skills, trial_id=len(specs), phase=phase))
@@ -75,10 +88,14 @@ def point_specs(
 def judged(
     model: NearestModel, outcomes: list, *, starts: int, seed: tuple[int, ...]
 ) -> NearestModel:
-    """``model`` with the starts each point fell from, of the ``starts`` performs it had
-    (``outcomes``, in the order :func:`performs` gave them)."""
+    """``model`` with the starts each point fell from or went off target from, of the
+    ``starts`` performs it had (``outcomes``, in the order :func:`performs` gave them)."""
     fell = {
-        p.trial_id: starts - sum(o.success for o in outcomes[k * starts : (k + 1) * starts])
+        p.trial_id: starts
+        - sum(
+            o.success and bool(o.achieved.get("on_target_2", 0.0))
+            for o in outcomes[k * starts : (k + 1) * starts]
+        )
         for k, p in enumerate(model.points)
     }
     record = {

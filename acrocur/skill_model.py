@@ -31,8 +31,9 @@ from acrocur.recovery import RecoveryModel
 MODELS = "models"
 
 
-# What each real start a point fell from (``point_qualification.py``) adds to its squared
-# distance from a request, in scales squared: one fall weighs as much as one scale away
+# What each real start a point fell or went off target from (``point_qualification.py``) adds
+# to its squared distance from a request, in scales squared: one fall weighs as much as one
+# scale away
 FELL_COST = 1.0
 
 
@@ -41,7 +42,7 @@ class Point:
     values: tuple[float, ...]  # the parameters its trial had, in the model's ``params`` order
     action: Action
     trial_id: int
-    fell: int = 0  # real starts it fell from, once its model is qualified (point_qualification)
+    fell: int = 0  # real starts it fell or went off target from (point_qualification.py)
 
 
 @dataclass

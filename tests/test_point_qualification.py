@@ -53,7 +53,7 @@ def test_a_point_that_fell_from_real_starts_answers_only_where_no_steadier_one_i
     assert some.answer({"speed": 1.0, "length": 2.0}) == _action(0.2)
 
 
-def test_a_learned_hop_flip_weighs_each_point_by_the_real_starts_it_fell_from(
+def test_a_learned_hop_flip_weighs_each_point_by_the_real_starts_it_fell_or_went_off_from(
     hop_flip_skill_run,
 ):
     run = hop_flip_skill_run
@@ -71,8 +71,15 @@ def test_a_learned_hop_flip_weighs_each_point_by_the_real_starts_it_fell_from(
     finally:
         runner.close()
     k = record["starts"]
-    fell = [k - sum(o.success for o in outcomes[i : i + k]) for i in range(0, len(specs), k)]
+    held = [o.success and bool(o.achieved.get("on_target_2")) for o in outcomes]
+    fell = [k - sum(held[i : i + k]) for i in range(0, len(specs), k)]
     assert fell == [p.fell for p in model.points]
+    # each perform asks the point's own length (its height follows): one that lands the point
+    # elsewhere counts as a fall
+    for i, point in enumerate(model.points):
+        link = json.loads(specs[i * k].chain)[1]
+        own = dict(zip(model.params, point.values, strict=True))
+        assert link["request"] == {"speed": own["speed"], "length": own["length"]}
     assert 0 < record["held_from_all"] < len(model.points)  # some held, some fell: a choice
 
 
