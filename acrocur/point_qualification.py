@@ -92,10 +92,7 @@ def judged(
     ``starts`` performs it had (``outcomes``, in the order :func:`performs` gave them)."""
     fell = {
         p.trial_id: starts
-        - sum(
-            o.success and bool(o.achieved.get("on_target_2", 0.0))
-            for o in outcomes[k * starts : (k + 1) * starts]
-        )
+        - sum(robust.on_target(o, 2) for o in outcomes[k * starts : (k + 1) * starts])
         for k, p in enumerate(model.points)
     }
     record = {

@@ -113,10 +113,7 @@ def measure(
     outcomes = runner.run(specs)
     trials = []
     for links, outcome in zip(requests, outcomes, strict=True):
-        a = outcome.achieved
-        hit = outcome.success and all(
-            a.get(f"on_target_{k}", 0.0) for k in range(2, len(links) + 1)
-        )
+        hit = on_target(outcome, len(links))
         trials.append(
             {
                 "links": links,
@@ -138,6 +135,13 @@ def measure(
         "seed": list(seed),
         "trials": trials,
     }
+
+
+def on_target(outcome, links: int) -> bool:
+    """Whether a perform of ``links`` links, the first a start, succeeded with every later link
+    on target."""
+    a = outcome.achieved
+    return outcome.success and all(a.get(f"on_target_{k}", 0.0) for k in range(2, links + 1))
 
 
 def _kind(failure: str) -> str:
