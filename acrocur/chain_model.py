@@ -47,6 +47,8 @@ class ChainModel:
     query: str = ""  # the SQL that selected the candidate experiences
     tolerance: float = 0.0  # how close an achieved parameter had to come to count as success
     robust: dict[str, Any] = field(default_factory=dict)  # robust.measure's, once measured
+    # hop's: the speeds performs reach and hop on from, as performed_range.verify found them
+    performed: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.anchors = sorted(self.anchors, key=lambda a: a.s)
@@ -61,7 +63,14 @@ class ChainModel:
 
     @property
     def range(self) -> dict[str, list[float]] | None:
-        return {self.param: list(self.verified)} if self.verified else None
+        """The range a perform may ask in: ``verified``, or hop's ``performed`` one where it
+        was measured (``performed_range.py``: the speeds performs reach and hop on from, on
+        the gaits' feedback faster than the model's own actions)."""
+        if not self.verified:
+            return None
+        if "range" in self.performed:
+            return {self.param: list(self.performed["range"])}
+        return {self.param: list(self.verified)}
 
     def answer(self, request: dict[str, float]) -> Action:
         return self.action_for(request[self.param])
@@ -79,6 +88,11 @@ class ChainModel:
 
     def in_range(self, value: float) -> bool:
         return self.verified is not None and self.verified[0] <= value <= self.verified[1]
+
+    def performs(self, value: float) -> bool:
+        """Whether ``value`` lies in :attr:`range`, where a perform may ask for it."""
+        lo, hi = (self.range or {}).get(self.param, (1.0, 0.0))
+        return lo <= value <= hi
 
     def action_for(self, value: float) -> Action:
         """The action for a requested parameter; outside the anchors' span, the nearest end's."""
@@ -127,6 +141,7 @@ class ChainModel:
             "skill": self.skill,
             "param": self.param,
             "range": {self.param: list(self.verified)} if self.verified else {},
+            **({"performed": self.performed} if self.performed else {}),
             "reliability": self.reliability,
             "tolerance": self.tolerance,
             "validation": self.validation,
@@ -156,4 +171,5 @@ class ChainModel:
             query=d.get("query", ""),
             tolerance=d.get("tolerance", 0.0),
             robust=d.get("robust", {}),
+            performed=d.get("performed", {}),
         )

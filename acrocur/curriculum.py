@@ -14,7 +14,14 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from acrocur import point_qualification, recovery_cases, recovery_fitting, robust, skill_model
+from acrocur import (
+    performed_range,
+    point_qualification,
+    recovery_cases,
+    recovery_fitting,
+    robust,
+    skill_model,
+)
 from acrocur.candidates import generalize_phase
 from acrocur.curriculum_plan import CurriculumError, SkillEntry, split_budget
 from acrocur.documents import read_json
@@ -35,6 +42,7 @@ from acrocur.trial import TrialOutcome, TrialSpec
 ROBUST_SEED = 8  # the seed's last part for the robust reliability's requests
 CASES_SEED = 6  # the seed's last part for the recovery cases' requests and searches
 QUALIFY_SEED = 7  # the seed's last part for the starts the points are qualified from
+PERFORMED_SEED = 9  # the seed's last part for the speeds hop's performed range is verified at
 
 
 ProgressFn = Callable[[str, str, int, int], None]  # skill, phase, trials done, successes
@@ -173,7 +181,8 @@ class Curriculum:
     ) -> None:
         """Save a skill's model, fit its recovery cases where it has a verified range and an R
         of its own (``fit_cases``; ``cases``: its seed and landings), qualify its points where
-        it is a nearest model (``point_qualification.py``), then measure its robust
+        it is a nearest model (``point_qualification.py``), verify the speeds performs hold
+        where it is hop's (``performed_range.py``), then measure its robust
         reliability (``robust.py``) and keep it in the model. A resume finds them kept with
         the same model and does none of them again."""
         made = model
@@ -198,6 +207,13 @@ class Curriculum:
             if qualified is not None:
                 model = qualified
                 skill_model.save(self.run_dir, model)
+        if self.performed_due(skill, model):
+            # the speeds performs hold, before the robust requests drawn in them
+            self.progress(skill.name, "performed", self.next_trial, self.successes)
+            at = (*seed[:-1], PERFORMED_SEED)
+            model.performed = performed_range.verify(self.run_dir, self.runner, seed=at)
+            model.robust = {}
+            skill_model.save(self.run_dir, model)
         if model.robust or model.verified is None or not self.robust_requests:
             return
         self.progress(skill.name, "robust", self.next_trial, self.successes)
@@ -207,6 +223,14 @@ class Curriculum:
         if measured is not None:
             model.robust = measured
             skill_model.save(self.run_dir, model)
+
+    def performed_due(self, skill: Skill, model: skill_model.Model) -> bool:
+        """Whether ``model`` is hop's, with a verified range, and its performed range is still
+        to verify where something draws in it: a later skill's starts, or a robust reliability.
+        (It builds the gait library, which a run of hop alone measured by no one never needs.)"""
+        if skill.name != "hop" or model.verified is None or model.performed:
+            return False
+        return bool(self.robust_requests) or any(name != "hop" for name in self.plan)
 
     def cases_due(self, skill: Skill, model: skill_model.Model) -> bool:
         """Whether a learned skill whose trials recover with an R fitted for it has no
@@ -340,11 +364,14 @@ def _kept_model(path: Path) -> skill_model.Model | None:
 
 
 def _as_made(model: skill_model.Model) -> dict[str, Any]:
-    """A model as its phase made it, as on disk: without its robust reliability or its points'
-    falls from real starts (``point_qualification.py``)."""
+    """A model as its phase made it, as on disk: without its robust reliability, its points'
+    falls from real starts (``point_qualification.py``) or hop's performed range
+    (``performed_range.py``)."""
     if isinstance(model, NearestModel):
         model = model.unqualified()
-    return json.loads(json.dumps({**model.to_dict(), "robust": {}}))
+    made = {**model.to_dict(), "robust": {}}
+    made.pop("performed", None)
+    return json.loads(json.dumps(made))
 
 
 def _to_qualify(model: skill_model.Model) -> bool:

@@ -292,8 +292,15 @@ def query(
         "skill": skill,
         "request": dict(request),
         "in_range": model.covers(request),
-        "range": model.range,
+        # the range its answer holds: hop's actions answer the verified one (its performed
+        # range runs on where the gaits' feedback holds the hops, performed_range.py)
+        "range": (
+            {model.param: list(model.verified)}
+            if isinstance(model, skill_model.ChainModel) and model.verified
+            else model.range
+        ),
         **({"follows": list(model.free)} if model.free else {}),
+        **({"performed": model.range} if getattr(model, "performed", None) else {}),
         "action": action.to_list(),
         # the initial conditions the action is run from: a learned approach (hop-flip, hop-roll)
         "approach": model.approach(request),

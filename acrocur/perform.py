@@ -166,7 +166,10 @@ def resolve(links: list[Link], models: dict[str, Any]) -> list[dict[str, Any]]:
         entry: dict[str, Any] = {
             "skill": link.skill,
             "request": request,
-            "in_range": model.covers(request),
+            # hop's model answers its verified range; performs its performed one (its gaits)
+            "in_range": model.performs(request["speed"])
+            if link.skill == "hop"
+            else model.covers(request),
             "tolerance": tolerance(link.skill, model),
         }
         if link.skill == "hop":

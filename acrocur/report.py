@@ -81,6 +81,10 @@ def build(run_dir: Path) -> dict[str, Any]:
             entry.update(range={}, reliability=None, robust_reliability=None, status=status)
             continue
         entry["range"] = model.range or {}
+        if getattr(model, "performed", None):
+            # hop's: the speeds performs hold, and the model's own (its actions from rest)
+            entry["performed"] = model.performed
+            entry["verified"] = {model.param: list(model.verified)}
         entry["reliability"] = model.reliability
         entry["robust_reliability"] = model.robust.get("reliability")
         if model.robust:
@@ -216,7 +220,10 @@ def format_table(doc: dict[str, Any]) -> str:
                 str(s["total"]),
                 str(s["successes"]),
                 phases,
-                range_text(s.get("range")) + follows_text(s.get("follows")) + _why_none(s),
+                range_text(s.get("range"))
+                + performed_text(s)
+                + follows_text(s.get("follows"))
+                + _why_none(s),
                 range_text(s.get("paper")),
                 reliability_text(s),
                 share_text(s.get("robust_reliability")),
@@ -241,6 +248,13 @@ def format_table(doc: dict[str, Any]) -> str:
         lines.append("versions: " + ", ".join(f"{k} {v[k]}" for k in run_folder.SHAPING if k in v))
     lines += [f"  later with other versions, {c}" for c in doc.get("versions_changed", [])]
     return "\n".join(lines)
+
+
+def performed_text(s: dict[str, Any]) -> str:
+    """Where a hop's range is its performs' ("; its actions 0.05–1.32"), "" where not."""
+    if "range" not in (s.get("performed") or {}):
+        return ""
+    return "; its actions " + range_text(s["verified"]).split(" ", 1)[1]
 
 
 def reliability_text(s: dict[str, Any]) -> str:

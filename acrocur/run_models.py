@@ -35,8 +35,9 @@ GAITS = "gaits"  # RUN/models/gaits.json: the hop model's gait library (gaits.py
 
 def context_text(model) -> str:
     """A model as a trial's context carries it: what its answers depend on, not its robust
-    reliability, which is measured after it is fitted and changes no trial."""
-    return model_text({k: v for k, v in model.to_dict().items() if k != "robust"})
+    reliability or hop's performed range, measured after it is fitted, which change no trial."""
+    measured = ("robust", "performed")
+    return model_text({k: v for k, v in model.to_dict().items() if k not in measured})
 
 
 def gait_library(

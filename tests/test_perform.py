@@ -15,6 +15,7 @@ from acrocur import (
     gaits,
     learning,
     perform,
+    performed_range,
     recovery_cases,
     replay,
     report,
@@ -31,6 +32,8 @@ from acrocur.physics import FigureState
 from acrocur.recovery import Case, RecoveryModel
 from acrocur.runner import SerialRunner
 from acrocur.skills import make_skill
+from acrocur.skills.acrobatics import HOLD_HOPS, RAMP_HOPS
+from acrocur.skills.perform import RUN_UP, perform_stages
 
 ROBUST = 20  # requests per skill in the fixture's run (a real run: robust.REQUESTS)
 
@@ -188,6 +191,56 @@ def test_the_results_page_shows_both_reliabilities_beside_the_papers_ranges(run,
     )
     assert f"| C1, seed {doc['seed']} |" in page and f"({plain} / {robust_share})" in page
     assert "| paper, C1 | 0.5–1.9 |" in page
+
+
+# --- hop's performed range (performed_range.py) -----------------------------------------------
+
+
+def test_hops_range_is_the_speeds_performs_reach_and_hop_on_from(run):
+    hop = skill_model.load(run, "hop")
+    fastest = skill_model.read(skill_model.model_path(run, run_models.GAITS), "gaits").speeds[-1]
+    lo, top = hop.verified
+    performed = hop.performed
+    assert performed["requests"] == performed_range.REQUESTS and performed["seed"][-1] == 9
+    low, high = performed["range"]  # of the speeds asked: the model's and the gaits' together
+    assert lo <= low < high <= max(top, fastest)
+    # performs, the robust requests and the report take it; the model's answers keep theirs
+    assert hop.range == {"speed": [low, high]} and hop.verified == (lo, top)
+    doc = report.build(run)
+    entry = doc["skills"]["hop"]
+    assert entry["range"] == hop.range and entry["verified"] == {"speed": [lo, top]}
+    assert f"its actions {lo:.2f}–{top:.2f}" in report.format_table(doc)
+    query = learning.query(run, "hop", {"speed": top + 0.01})
+    assert query["range"] == {"speed": [lo, top]} and query["in_range"] is False
+    assert query["performed"] == hop.range  # and the CLI says a perform holds it
+    drawn = robust.draw("hop", {"hop": hop}, np.random.default_rng(0), n=200)
+    asked = [float(links[-1].split("=")[1]) for links in drawn]
+    assert all(low <= v <= high for v in asked)
+    # a speed in it comes on target from rest, and one after it, as the range was verified
+    speeds = (low + 0.3 * (high - low), low + 0.7 * (high - low))
+    skills = perform.run_skills(run, {"hop"})
+    links = [f"hop:speed={v!r}" for v in speeds]
+    chain = perform.resolve(perform.parse(links), skills.models)
+    assert chain[0]["in_range"] and chain[1]["in_range"]
+    doc = run_folder.read(run)
+    runner = SerialRunner(run_folder.stored_morphology(doc), doc["timestep"])
+    (outcome,) = runner.run([perform.spec_of(chain, skills)])
+    assert performed_range.on_target(outcome, *speeds)
+
+
+def test_a_faster_hop_from_rest_runs_up_at_the_models_top_then_ramps_on_the_gait():
+    def stages(speed):
+        chain = [{"skill": "hop", "request": {"speed": speed}, "hops": 5}]
+        made, _ = perform_stages(chain, {}, on_gait=True, run_up_top=1.2)
+        return [(s.kind, s.speed) for s in made]
+
+    fast = stages(1.6)
+    assert fast[:RUN_UP] == [("hop", 1.2)] * RUN_UP
+    assert fast[RUN_UP : RUN_UP + HOLD_HOPS] == [("gait", 1.2)] * HOLD_HOPS
+    assert fast[RUN_UP + HOLD_HOPS : -5] == [("ramp", 1.6)] * RAMP_HOPS
+    assert fast[-5:] == [("gait", 1.6)] * 5
+    # a speed the model's own hops reach runs up at it and hops on its gait, as before
+    assert stages(0.8) == [("hop", 0.8)] * RUN_UP + [("gait", 0.8)] * 5
 
 
 # --- the recovery's cases (recovery_cases.py) ------------------------------------------------

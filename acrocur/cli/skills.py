@@ -85,6 +85,11 @@ def query(run, skill, speed, length, height, seed, simulate, strobe, video, as_j
             f"{skill}, {asked}: {'in' if answer['in_range'] else 'OUTSIDE'} the verified range "
             f"({rng})"
         )
+        if "performed" in answer:
+            # hop: faster hops than its actions hold are held by the gaits' feedback
+            held = report_mod.range_text(answer["performed"])
+            v = answer["request"]["speed"]
+            click.echo(f"  a perform holds hops of {held}: acrocur perform {run} hop:speed={v}")
         if answer["approach"]:
             # a hop-flip or hop-roll runs from the nearest learned approach
             approach = describe(answer["approach"], answer["approach"])

@@ -148,7 +148,7 @@ class Generalize(Phase):
     def _conclude(self) -> None:
         """Verified range and reliability from the verification trials."""
         results = sorted(self.verification)
-        lo_hi = _widest_reliable(results, RELIABILITY)
+        lo_hi = widest_reliable(results, RELIABILITY)
         m = self.model
         if lo_hi is None:
             m.verified, m.reliability = None, 0.0
@@ -187,7 +187,7 @@ def _longest_run(keys: list[int], *, max_step: int) -> list[int]:
     return best
 
 
-def _widest_reliable(results, share: float) -> tuple[int, int] | None:
+def widest_reliable(results, share: float) -> tuple[int, int] | None:
     """Indices (i, j) of the widest request interval whose success share is ≥ ``share``."""
     n = len(results)
     ok = np.cumsum([0] + [int(r[1]) for r in results])

@@ -9,7 +9,8 @@ From standing at rest, each link in order:
 - ``hop-flip`` / ``hop-roll``: ``PRE_HOPS + HOLD_HOPS`` hops on the gait at its approach speed,
   as acrobatics holds them, then the skill's action.
 
-A speed is reached from rest by ``RUN_UP`` hops, and hopping by a ramp of the gait
+A speed is reached from rest by ``RUN_UP`` hops (the hop model's action, at most its verified
+range's fastest; a faster link ramps on from there), and hopping by a ramp of the gait
 (``recovery.SettlingRecovery``). A flip, hop-flip or hop-roll is followed by ``RECOVERY_HOPS``
 recovery hops with the R it was learned with. Measures, for link K from 1: ``speed_K`` (m/s),
 ``length_K``, ``height_K`` (m), ``ok_K``, ``on_target_K``; ``failed_link``, the link whose stage
@@ -82,8 +83,10 @@ class Perform(Skill):
             for link in chain
             if link["skill"] not in ("hop", STAND)
         }
-        stages, where = perform_stages(chain, recoveries, on_gait=gaits is not None)
-        seq = Sequence(stages, self.model_of(spec, "hop"), gaits=gaits, settling=True)
+        hop = self.model_of(spec, "hop")
+        top = hop.verified[1] if hop.verified else None
+        stages, where = perform_stages(chain, recoveries, on_gait=gaits is not None, run_up_top=top)
+        seq = Sequence(stages, hop, gaits=gaits, settling=True)
         sim.reset(*sim.rest_state())
         if chain[0]["skill"] == STAND:
             sim.stand(chain[0]["request"]["time"])
@@ -114,11 +117,16 @@ class LinkStages:
 
 
 def perform_stages(
-    chain: list[dict[str, Any]], recoveries: dict[str, Any], *, on_gait: bool
+    chain: list[dict[str, Any]],
+    recoveries: dict[str, Any],
+    *,
+    on_gait: bool,
+    run_up_top: float | None = None,
 ) -> tuple[list[Stage], list[LinkStages]]:
     """The stages of a perform's links, and where each link lies in them. ``recoveries``: each
     skill's fitted R (None: the rule); ``on_gait``: whether a gait library holds the hops (else
-    the hop model's actions do)."""
+    the hop model's actions do); ``run_up_top``: the fastest hop from rest (m/s, the hop
+    model's verified top), a faster first link's gait ramped to from there."""
     stages: list[Stage] = []
     where: list[LinkStages] = []
     hopping = False  # whether the figure is hopping already (not at rest)
@@ -128,10 +136,17 @@ def perform_stages(
         hops = range(start, start)
         if speed is not None:
             if not hopping:
+                # One action repeated from rest speeds up and falls above the hop model's
+                # range (docs/decisions.md, "Hops the gaits hold"): the gaits take it on.
+                faster = on_gait and run_up_top is not None and speed > run_up_top
+                run_up = run_up_top if faster else speed
                 stages += [
-                    Stage("hop", f"run-up hop {k + 1} before {label}", speed=speed)
+                    Stage("hop", f"run-up hop {k + 1} before {label}", speed=run_up)
                     for k in range(RUN_UP)
                 ]
+                if faster:  # on the gait at the run-up's speed first: the ramp starts from it
+                    stages += Sequence.hops(run_up, HOLD_HOPS, before=label, on_gait=True)
+                    stages += Sequence.ramp(speed, RAMP_HOPS, before=label, most=RAMP_MOST)
             elif on_gait:
                 stages += Sequence.ramp(speed, RAMP_HOPS, before=label, most=RAMP_MOST)
             kind = "gait" if on_gait else "hop"

@@ -56,7 +56,10 @@ class Gaits(GaitFinder):
         return min(self.lqr, key=lambda u: abs(u - v))
 
     def switch(self, v0: float, v1: float, *, feedback: bool, hops: int = 40) -> str:
-        ep = self.ramp(self.steady(v0), v1, feedback=feedback, hops=hops, start=v0)
+        base = self.steady(v0)
+        if base is None:  # its own hop from rest falls, or never settles
+            return f"no steady hop at {v0:.1f} m/s"
+        ep = self.ramp(base, v1, feedback=feedback, hops=hops, start=v0)
         if not ep.completed:
             return f"falls at hop {len(ep.landings) + 1}"
         L = ep.landings
