@@ -43,9 +43,10 @@ RAMP_STEP = 0.1  # m/s: a ramp's change of gait
 RAMP_DWELL = 2  # hops at each gait of a ramp
 # A chain's ramp (SettlingRecovery) moves the gait it holds RAMP_RATE a hop, and only from a
 # landing on that gait: within SETTLED of its fixed landing, or where the landings have stopped
-# moving (within STILL of the one before; a gait's LQR may hold a landing a little off its
-# fixed one for good). A landing a whole gait off the one held may never come back, so the
-# ramp is slow (docs/decisions.md, "The chain ramp's rate").
+# moving (within STILL of the one before or the one before that; a gait's LQR may hold a
+# landing a little off its fixed one for good, or in a cycle of two). A landing a whole gait
+# off the one held may never come back, so the ramp is slow (docs/decisions.md, "The chain
+# ramp's rate").
 RAMP_RATE = 0.05  # m/s a hop
 SETTLED = 1.0  # LQR scales
 STILL = 0.1  # LQR scales
@@ -207,6 +208,7 @@ class SettlingRecovery(Recovering):
         super().__init__(model, transitions, target)
         self.held: float | None = None  # m/s: the gait held, once caught
         self._last: np.ndarray | None = None  # the landing vector before, in LQR scales
+        self._before: np.ndarray | None = None  # and the one before that
         self.settled = False  # whether the last landing was on the gait held
 
     @property
@@ -222,8 +224,13 @@ class SettlingRecovery(Recovering):
             self.gait = library.nearest_state(state)
             self.held = library.speeds[self.gait]
         e = gaits.landing_vector(state) / gaits.STATE_SCALE
-        still = self._last is not None and float(np.linalg.norm(e - self._last)) <= STILL
-        self._last = e
+        # still: where the landing before, or the one before that, was this one (a recovery can
+        # lock into a cycle of a hop and a stumble, never still from one hop to the next)
+        still = any(
+            x is not None and float(np.linalg.norm(e - x)) <= STILL
+            for x in (self._last, self._before)
+        )
+        self._before, self._last = self._last, e
         self.settled = library.off(self.held, state) <= SETTLED or still
         if self.settled:
             target = self.target if toward is None else toward

@@ -10,6 +10,7 @@ import pytest
 
 from acrocur import gait_search, gaits, recovery, skill_model
 from acrocur.mjcf import DEFAULT_TIMESTEP
+from acrocur.physics import FigureState
 from acrocur.runner import make_runner
 from acrocur.simulator import Simulator
 from acrocur.skills import make_skill
@@ -203,6 +204,35 @@ def test_a_ramp_crosses_a_gap_in_the_library_both_ways():
     assert ramp(0.8, 1.8) == [0.8, 0.9, 1.0, 1.1, 1.2, 1.7, 1.8]
     assert ramp(1.7, 1.4) == [1.7, 1.2]  # 1.4 is nearest 1.2: there it stays
     assert ramp(1.0, 1.04) == [1.0]
+
+
+def test_a_chains_ramp_moves_on_from_a_hop_and_stumble_cycle_but_not_from_a_drift():
+    """A landing on the fastest gait's side and a stumble far off, over and over (a period-2
+    cycle seed 1's recovery locked into for 60 hops at 1.9 m/s): still from one to the one
+    two before, the ramp moves on; landings that keep moving keep it where it is."""
+    speeds = [round(1.0 + 0.1 * i, 1) for i in range(10)]
+    e = [gaits.landing_vector(_landing(0.1, 2.0 + 0.1 * i)).tolist() for i in range(10)]
+    n = len(speeds)
+    lib = gaits.GaitLibrary(speeds, e, [[0.0] * 8] * n, [[[0.0] * 6] * 8] * n, 1.0)
+    hop, stumble = _landing(0.1, 3.2), _landing(0.1, 0.6)  # 3 scales past 1.9's, and far off
+
+    def held(landings) -> list[float]:
+        ramp = recovery.SettlingRecovery(recovery.RecoveryModel([], lib, 1.0), [], 1.0)
+        out = []
+        for state in landings:
+            ramp.next(state)
+            out.append(round(ramp.held, 3))
+        return out
+
+    assert held([hop, stumble, hop, stumble, hop]) == [1.9, 1.9, 1.85, 1.8, 1.75]
+    drifting = [_landing(0.1, 3.2 + 0.2 * k) for k in range(5)]
+    assert held(drifting) == [1.9] * 5
+
+
+def _landing(pitch: float, vx: float):
+    """A landing state of that pitch (rad) and forward speed (m/s)."""
+    q, v = (0.0, 0.5, pitch, 0.3), (vx, -1.0, 2.0, 0.0)
+    return FigureState(0.0, q, v, 0.0, 0.5, vx, -1.0, 0.0, pitch, 0.3)
 
 
 def test_recovery_scores_are_the_same_on_the_workers_as_in_this_process(c1, library):
