@@ -29,7 +29,9 @@ INTRO = """
 Made by `scripts/make_results.py` from runs learned with the default command (`acrocur learn
 RUN --morphology B --seed S`: 20,000 trials, the paper's split) on the firm ground
 (docs/morphologies.md, "The ground"). A range is the verified one: requests in it come within
-a tenth of its width. Beside each skill:
+a tenth of its width. Hop's is the one performs verify, on the gait library's feedback where
+faster than its actions hop steady from rest (those actions' range in brackets). Beside each
+skill:
 
 - **reliability**: the share of its validation requests that succeeded, each performed from the
   start the skill was learned in (rest, or the gait landing of its hop speed);
@@ -110,6 +112,9 @@ def skill_cell(s: dict | None) -> str:
     if not s.get("range"):
         return s.get("status") or "none"
     text = " × ".join(f"{lo:.2f}–{hi:.2f}" for lo, hi in s["range"].values())
+    if "range" in (s.get("performed") or {}):  # hop: its actions' own range beside
+        lo, hi = s["verified"]["speed"]
+        text += f" (actions {lo:.2f}–{hi:.2f})"
     follows = s.get("follows") or {}
     if follows.get("height"):
         lo, hi = follows["height"]
