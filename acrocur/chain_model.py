@@ -70,7 +70,12 @@ class ChainModel:
             return None
         if "range" in self.performed:
             return {self.param: list(self.performed["range"])}
-        return {self.param: list(self.verified)}
+        return self.verified_range
+
+    @property
+    def verified_range(self) -> dict[str, list[float]] | None:
+        """``verified`` as a range ({param: [lo, hi]}), the one the model's answers hold."""
+        return {self.param: list(self.verified)} if self.verified else None
 
     def answer(self, request: dict[str, float]) -> Action:
         return self.action_for(request[self.param])
@@ -91,7 +96,9 @@ class ChainModel:
 
     def performs(self, value: float) -> bool:
         """Whether ``value`` lies in :attr:`range`, where a perform may ask for it."""
-        lo, hi = (self.range or {}).get(self.param, (1.0, 0.0))
+        if self.range is None:
+            return False
+        lo, hi = self.range[self.param]
         return lo <= value <= hi
 
     def action_for(self, value: float) -> Action:
@@ -140,7 +147,7 @@ class ChainModel:
             "kind": "chain",
             "skill": self.skill,
             "param": self.param,
-            "range": {self.param: list(self.verified)} if self.verified else {},
+            "range": self.verified_range or {},
             **({"performed": self.performed} if self.performed else {}),
             "reliability": self.reliability,
             "tolerance": self.tolerance,

@@ -295,9 +295,7 @@ def query(
         # the range its answer holds: hop's actions answer the verified one (its performed
         # range runs on where the gaits' feedback holds the hops, performed_range.py)
         "range": (
-            {model.param: list(model.verified)}
-            if isinstance(model, skill_model.ChainModel) and model.verified
-            else model.range
+            model.verified_range if isinstance(model, skill_model.ChainModel) else model.range
         ),
         **({"follows": list(model.free)} if model.free else {}),
         **({"performed": model.range} if getattr(model, "performed", None) else {}),

@@ -5,7 +5,7 @@ A point succeeded from the start it was learned in, its gait's fixed landing; fr
 sequence leaves the figure it lands a little elsewhere, and how often its recovery then holds
 differs from point to point. Once the skill's recovery cases are fitted, each point is performed
 ``STARTS`` times, each after a start drawn as robust reliability draws one (hops from rest at a
-random speed of hop's verified range; a seed of its own), with its own action and αv, recovering
+random speed of hop's range; a seed of its own), with its own action and αv, recovering
 as a sequence does, and judged on target against its own outcome (the task parameters its model
 answers, within the perform's tolerance). A request then takes the nearest point with each start
 a point fell from or came off its outcome from counted as one scale squared of distance more

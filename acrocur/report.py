@@ -84,7 +84,7 @@ def build(run_dir: Path) -> dict[str, Any]:
         if getattr(model, "performed", None):
             # hop's: the speeds performs hold, and the model's own (its actions from rest)
             entry["performed"] = model.performed
-            entry["verified"] = {model.param: list(model.verified)}
+            entry["verified"] = model.verified_range
         entry["reliability"] = model.reliability
         entry["robust_reliability"] = model.robust.get("reliability")
         if model.robust:
@@ -254,7 +254,8 @@ def performed_text(s: dict[str, Any]) -> str:
     """Where a hop's range is its performs' ("; its actions 0.05–1.32"), "" where not."""
     if "range" not in (s.get("performed") or {}):
         return ""
-    return "; its actions " + range_text(s["verified"]).split(" ", 1)[1]
+    ((lo, hi),) = s["verified"].values()
+    return f"; its actions {lo:.2f}–{hi:.2f}"
 
 
 def reliability_text(s: dict[str, Any]) -> str:

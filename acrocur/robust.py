@@ -2,7 +2,8 @@
 
 ``REQUESTS`` random requests inside the skill's verified range, each a perform
 (``skills/perform.py``) from rest that first hops a random 5-9 hops (``PRE_HOPS``) at a random
-speed of hop's verified range or, before a flip, stands a random 0.3-1.0 s (``STAND_RANGE``).
+speed of hop's range (its performed one, ``performed_range.py``) or, before a flip, stands a
+random 0.3-1.0 s (``STAND_RANGE``).
 Acrobatics: random chains of ``CHAIN_LENGTH`` links, a flip, hop-flip or hop-roll and then
 hop-flips and hop-rolls. A request succeeds where the perform does and every link after the
 start comes on target (``perform.TOLERANCE_SHARE``). Seeded by the run's seed and the skill, and
@@ -56,7 +57,7 @@ def _body(skill: str, models: dict[str, Any], rng: np.random.Generator) -> list[
 
 def start_link(first: str, models: dict[str, Any], rng: np.random.Generator) -> str:
     """The start before a request whose first link is ``first`` (a link, or a skill's name): a
-    stand before a flip, else hops from rest at a random speed of hop's verified range."""
+    stand before a flip, else hops from rest at a random speed of hop's range."""
     if first.split(":")[0] == "flip":
         return f"{STAND}:time={rng.uniform(*STAND_RANGE)!r}"
     lo, hi = models["hop"].range["speed"]

@@ -137,7 +137,7 @@ def perform_stages(
         if speed is not None:
             if not hopping:
                 # One action repeated from rest speeds up and falls above the hop model's
-                # range (docs/decisions.md, "Hops the gaits hold"): the gaits take it on.
+                # range (docs/decisions.md, "Hop's range is its performs'"): the gaits take it on.
                 faster = on_gait and run_up_top is not None and speed > run_up_top
                 run_up = run_up_top if faster else speed
                 stages += [
