@@ -72,12 +72,29 @@ def learned_run(tmp_path_factory) -> Path:
     return learn_small(tmp_path_factory.mktemp("runs") / "c1")
 
 
+ROBUST = 20  # requests per skill in hop_flip_run (a real run: robust.REQUESTS)
+
+
+@pytest.fixture(scope="session")
+def hop_flip_run(tmp_path_factory) -> Path:
+    """Hop, then flip, 240 trials each, their robust reliability measured over ROBUST requests:
+    small, but flip's phases all run on hop's model. Shared by tests/test_flip.py and
+    tests/test_perform.py (performs add rows of skill 'perform' to its log)."""
+    return learn_small(
+        tmp_path_factory.mktemp("runs") / "flip",
+        skills=["hop", "flip"],
+        trials=480,
+        robust_requests=ROBUST,
+    )
+
+
+# hop_flip_skill_run's plan, which a resume of it asks for again
+HOP_FLIP_PLAN = dict(skills=["hop", "flip", "hop-flip"], trials=1440, seed=4)
+
+
 @pytest.fixture(scope="session")
 def hop_flip_skill_run(tmp_path_factory) -> Path:
     """Hop (240), flip (240), then hop-flip (960 trials): hop-flip's phases on real models, its
-    points qualified from real starts."""
-    return learn_small(
-        tmp_path_factory.mktemp("runs") / "hopflip",
-        skills=["hop", "flip", "hop-flip"],
-        trials=1440,
-    )
+    points qualified from real starts, and jumps to traverse with. Seed 4: seed 3's verifies
+    hop-flips none of which rehearses a success."""
+    return learn_small(tmp_path_factory.mktemp("runs") / "hopflip", **HOP_FLIP_PLAN)

@@ -21,12 +21,6 @@ from acrocur.skills.sequence import LEANING, UPRIGHT, stood
 from acrocur.trial import TrialSpec
 
 
-@pytest.fixture(scope="module")
-def hop_flip_run(tmp_path_factory):
-    """Hop, then flip, 240 trials each: small, but flip's phases all run on hop's model."""
-    return learn_small(tmp_path_factory.mktemp("runs") / "flip", skills=["hop", "flip"], trials=480)
-
-
 def test_the_seed_flip_turns_once_and_lands_on_the_foot(c1, learned_run):
     flip = make_skill("flip", c1)
     hop = skill_model.load(learned_run, "hop")

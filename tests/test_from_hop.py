@@ -13,7 +13,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import tomli_w
-from conftest import full_turns_before, learn_small, load_script
+from conftest import HOP_FLIP_PLAN, full_turns_before, learn_small, load_script
 
 from acrocur import learning, report, run_folder, skill_model
 from acrocur.action import Action, Piece
@@ -396,7 +396,7 @@ def test_a_finished_hop_flip_run_resumes_from_its_log_alone(hop_flip_skill_run):
     """Every phase (the ladder, the nearest model's validation) replays from the logged batches
     to the same asks: learning again adds no trial and finds no difference."""
     before = fetch(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences")
-    learn_small(hop_flip_skill_run, skills=["hop", "flip", "hop-flip"], trials=1440)
+    learn_small(hop_flip_skill_run, **HOP_FLIP_PLAN)
     assert fetch(hop_flip_skill_run, "SELECT count(*), max(batch) FROM experiences") == before
 
 

@@ -246,18 +246,25 @@ def test_the_outcome_spread_runs_small_changes_of_logged_rolls_again(hop_roll_ru
 
 
 def test_an_achieve_still_searching_a_share_in_fits_its_own_recovery_there(tmp_path, monkeypatch):
-    """With the share at 5 % and 4 full-turn landings enough, the hop-roll's achieve is still
+    """With the share at 15 % and 4 full-turn landings enough, the hop-roll's achieve is still
     searching when the share comes (on seed 5 its achieve runs 96 trials, and its own R is
-    fitted after 49; on seed 3 the achieve succeeds in 32): its own R is fitted there from its
-    full-turn landings, the rest of the achieve and the whole explore recover with it, and none
-    is fitted again."""
+    fitted after 49 of its 300; on seed 3 the achieve succeeds in 32): its own R is fitted there
+    from its full-turn landings, the rest of the achieve and the whole explore recover with it,
+    and none is fitted again. Hop and flip have the fixture's 288 trials each."""
     from acrocur.skills.hop_roll import HopRoll
 
-    monkeypatch.setattr(HopRoll, "refits_recovery_at", 0.05)
+    monkeypatch.setattr(HopRoll, "refits_recovery_at", 0.15)
     monkeypatch.setattr(recovery, "MIN_FIT_LANDINGS", 4)
-    run = learn_small(tmp_path / "early", **{**PLAN, "seed": 5})
+    plan = tmp_path / "curriculum.toml"
+    plan.write_text(
+        '[[skill]]\nname = "hop"\nshare = 288\n'
+        '[[skill]]\nname = "flip"\nuses = ["hop"]\nshare = 288\n'
+        '[[skill]]\nname = "hop-roll"\nuses = ["hop"]\nshare = 300\n'
+    )
+    run = learn_small(tmp_path / "early", skills=None, trials=876, seed=5, curriculum=plan)
     own_text, own = _recovery(run, own=True)
     rolls = _rolls(run)
+    assert len(rolls) == 300
     achieve = [s for s, _ in rolls if s.phase == "achieve"]
     first = own.first_trial
     assert achieve[0].trial_id < first <= achieve[-1].trial_id

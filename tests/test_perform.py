@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import learn_small, load_script
+from conftest import ROBUST, load_script
 
 from acrocur import (
     gaits,
@@ -35,18 +35,11 @@ from acrocur.skills import make_skill
 from acrocur.skills.acrobatics import HOLD_HOPS, RAMP_HOPS
 from acrocur.skills.perform import RUN_UP, perform_stages
 
-ROBUST = 20  # requests per skill in the fixture's run (a real run: robust.REQUESTS)
 
-
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    """Hop and flip, 240 trials each, their robust reliability measured."""
-    return learn_small(
-        tmp_path_factory.mktemp("runs") / "perform",
-        skills=["hop", "flip"],
-        trials=480,
-        robust_requests=ROBUST,
-    )
+@pytest.fixture
+def run(hop_flip_run):
+    """conftest's hop and flip run, their robust reliability measured."""
+    return hop_flip_run
 
 
 def _perform(run, *links: str):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
-from conftest import learn_small
+from conftest import HOP_FLIP_PLAN, learn_small
 
 from acrocur import point_qualification, run_folder, skill_model
 from acrocur.action import Action, Piece
@@ -106,7 +106,7 @@ def test_a_resumed_run_keeps_its_qualified_points_without_performing_them_again(
         raise AssertionError("a resume qualified the points again")
 
     monkeypatch.setattr(point_qualification, "qualify", performed)
-    learn_small(hop_flip_skill_run, skills=["hop", "flip", "hop-flip"], trials=1440)
+    learn_small(hop_flip_skill_run, **HOP_FLIP_PLAN)
     assert path.read_text() == before
 
 

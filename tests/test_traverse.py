@@ -4,11 +4,11 @@ naming where it failed, every traversal a row of the log, and the command line a
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import learn_small
 
 from acrocur import report, terrain, traverse
 from acrocur.cli import cli
@@ -18,15 +18,12 @@ from acrocur.simulator import Simulator
 
 
 @pytest.fixture(scope="module")
-def jumping_run(tmp_path_factory):
-    """Hop (240), flip (240), then hop-flip (960 trials): a run with a jump to traverse with.
-    Seed 4: the small run of seed 3 verifies hop-flips, none of which rehearses a success."""
-    return learn_small(
-        tmp_path_factory.mktemp("runs") / "jumps",
-        skills=["hop", "flip", "hop-flip"],
-        trials=1440,
-        seed=4,
-    )
+def jumping_run(hop_flip_skill_run, tmp_path_factory):
+    """A run with a jump to traverse with: a copy of conftest's hop-flip run, as traversals
+    add to its log."""
+    copy = tmp_path_factory.mktemp("runs") / "jumps"
+    shutil.copytree(hop_flip_skill_run, copy)
+    return copy
 
 
 @pytest.fixture(scope="module")
