@@ -3,6 +3,7 @@ example, every probe has its line in scripts/probes/README.md, and replay_check 
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -39,3 +40,29 @@ def test_replay_check_replays_a_learned_run_bit_for_bit(learned_run):
     done = _run(SCRIPTS / "replay_check.py", str(learned_run), "--n", "12")
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"12/12 trials of {learned_run} replay bit for bit" in done.stdout
+
+
+def test_takeoff_speeds_runs_a_success_again_from_its_own_hop_and_from_others(
+    hop_flip_skill_run,
+):
+    """The probe's first row is the logged success run again from its own hop speed, which
+    succeeds again (the simulation is deterministic); each other speed says how it turned."""
+    done = _run(
+        SCRIPTS / "probes" / "takeoff_speeds.py",
+        str(hop_flip_skill_run),
+        "hop-flip",
+        "--speeds",
+        "0.2",
+        "0.6",
+        "0.2",
+        "--workers",
+        "1",
+        "--json",
+    )
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["own"]["success"] and result["own"]["speed"] == round(result["own_speed"], 4)
+    assert [r["speed"] for r in result["speeds"]] == [0.2, 0.4, 0.6]
+    for r in result["speeds"]:
+        assert r["success"] == (r["failure"] is None)
+        assert r["success"] <= (r["turn"] is not None and abs(abs(r["turn"]) - 1) < 0.2)
