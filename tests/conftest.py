@@ -72,11 +72,11 @@ def learned_run(tmp_path_factory) -> Path:
     return learn_small(tmp_path_factory.mktemp("runs") / "c1")
 
 
-ROBUST = 20  # requests per skill in hop_flip_run (a real run: robust.REQUESTS)
+ROBUST = 20  # requests per skill in hop_and_flip_run (a real run: robust.REQUESTS)
 
 
 @pytest.fixture(scope="session")
-def hop_flip_run(tmp_path_factory) -> Path:
+def hop_and_flip_run(tmp_path_factory) -> Path:
     """Hop, then flip, 240 trials each, their robust reliability measured over ROBUST requests:
     small, but flip's phases all run on hop's model. Shared by tests/test_flip.py and
     tests/test_perform.py (performs add rows of skill 'perform' to its log)."""

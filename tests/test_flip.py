@@ -43,9 +43,9 @@ def test_a_flip_trial_without_a_hop_model_is_refused(c1):
         )
 
 
-def test_flip_trials_carry_the_runs_hop_model_and_the_log_keeps_it_by_digest(hop_flip_run):
-    hop_text = run_models.context_text(skill_model.load(hop_flip_run, "hop"))
-    con = connect(hop_flip_run)
+def test_flip_trials_carry_the_runs_hop_model_and_the_log_keeps_it_by_digest(hop_and_flip_run):
+    hop_text = run_models.context_text(skill_model.load(hop_and_flip_run, "hop"))
+    con = connect(hop_and_flip_run)
     try:
         digests = con.execute(
             "SELECT skill, list(DISTINCT context ORDER BY context) FROM experiences "
@@ -58,25 +58,28 @@ def test_flip_trials_carry_the_runs_hop_model_and_the_log_keeps_it_by_digest(hop
     # the flip's trials before its own R was fitted, and those after
     assert len(by_skill["flip"]) == 2
     for digest in by_skill["flip"]:
-        stored = json.loads((hop_flip_run / CONTEXTS / f"{digest}.json").read_text())
+        stored = json.loads((hop_and_flip_run / CONTEXTS / f"{digest}.json").read_text())
         assert model_text(stored["hop"]) == hop_text
     flips = [
-        s for specs, _ in read_batches(hop_flip_run).values() for s in specs if s.skill == "flip"
+        s
+        for specs, _ in read_batches(hop_and_flip_run).values()
+        for s in specs
+        if s.skill == "flip"
     ]
     assert flips and all(s.model_json("hop") == hop_text for s in flips)
 
 
 def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_landings(
-    hop_flip_run,
+    hop_and_flip_run,
 ):
     """The flips before it recovered by the rule, the flips from its first trial on with it;
     it was fitted on full-turn flip landings only, and the model's anchors all come after it
     (an anchor that hopped on after the rule may fall after the R)."""
     from acrocur import recovery
 
-    path = run_models.recovery_path(hop_flip_run, "flip", own=True)
+    path = run_models.recovery_path(hop_and_flip_run, "flip", own=True)
     r = recovery.RecoveryModel.from_dict(json.loads(path.read_text()))
-    batches = read_batches(hop_flip_run)
+    batches = read_batches(hop_and_flip_run)
     flips = [
         (s, o)
         for specs, outs in batches.values()
@@ -95,16 +98,16 @@ def test_a_quarter_into_its_explore_the_flip_fits_its_own_recovery_from_its_land
     # fitted over the 5 recovery hops a flip trial is judged by
     assert r.hops == recovery.RECOVERY_HOPS and max(r.held_out) <= r.hops + 1
     assert r.to_dict() == recovery.RecoveryModel.from_dict(r.to_dict()).to_dict()
-    model = skill_model.load(hop_flip_run, "flip")
+    model = skill_model.load(hop_and_flip_run, "flip")
     assert f"trial_id >= {first}" in model.query
     assert all(a.trial_id >= first for a in model.anchors)
 
 
-def test_a_flip_whose_recovery_hops_land_leaning_over_is_a_fall(hop_flip_run):
+def test_a_flip_whose_recovery_hops_land_leaning_over_is_a_fall(hop_and_flip_run):
     """Every flip trial that lands all its recovery hops succeeds exactly when the last landing
     leaves the leg within UPRIGHT of vertical; the others fail as leaning, at recovery hop 5.
     Each keeps that lean as its measure ``lean``, and only those trials have one."""
-    con = connect(hop_flip_run)
+    con = connect(hop_and_flip_run)
     try:
         rows = con.execute(
             "SELECT e.success, e.failure, l.pitch, e.measures['lean'] FROM experiences e "
@@ -130,7 +133,7 @@ def test_a_flip_whose_recovery_hops_land_leaning_over_is_a_fall(hop_flip_run):
     assert min(lean for _, lean in leaning) > UPRIGHT
 
 
-def test_the_hop_roll_ranks_a_lean_failure_by_how_far_it_leans(c1, hop_flip_run):
+def test_the_hop_roll_ranks_a_lean_failure_by_how_far_it_leans(c1, hop_and_flip_run):
     """``sequence.stood``, the rank the hop-roll's searches give a failure: a trial that ends
     upright counts the landings it stood; one that ends leaning counts less, the further it
     leans, and still more than any that fell a landing sooner. The other skills rank by the
@@ -138,7 +141,7 @@ def test_the_hop_roll_ranks_a_lean_failure_by_how_far_it_leans(c1, hop_flip_run)
     takes ten times as long)."""
     outcomes = [
         out
-        for specs, outs in read_batches(hop_flip_run, with_landings=False).values()
+        for specs, outs in read_batches(hop_and_flip_run, with_landings=False).values()
         for spec, out in zip(specs, outs, strict=True)
         if spec.skill == "flip" and out.n_landings == 1 + RECOVERY_HOPS
     ]
@@ -154,8 +157,8 @@ def test_the_hop_roll_ranks_a_lean_failure_by_how_far_it_leans(c1, hop_flip_run)
     assert all(flip.stood(o) == o.n_landings for o in leaning)
 
 
-def test_flip_trials_replay_bit_for_bit_with_their_stored_hop_model(hop_flip_run):
-    con = connect(hop_flip_run)
+def test_flip_trials_replay_bit_for_bit_with_their_stored_hop_model(hop_and_flip_run):
+    con = connect(hop_and_flip_run)
     try:
         ids = [
             r[0]
@@ -167,13 +170,13 @@ def test_flip_trials_replay_bit_for_bit_with_their_stored_hop_model(hop_flip_run
     finally:
         con.close()
     for trial_id in ids:
-        assert replay.replay(hop_flip_run, trial_id).difference is None
+        assert replay.replay(hop_and_flip_run, trial_id).difference is None
 
 
-def test_the_flip_has_a_model_and_a_report_entry(hop_flip_run):
+def test_the_flip_has_a_model_and_a_report_entry(hop_and_flip_run):
     from acrocur import report
 
-    doc = report.build(hop_flip_run)
+    doc = report.build(hop_and_flip_run)
     assert set(doc["skills"]) == {"hop", "flip"}
     assert sum(doc["skills"]["flip"]["trials"].values()) == 240
     assert doc["skills"]["flip"]["paper"] == {"length": [1.6, 2.6]}
@@ -211,7 +214,7 @@ def test_report_plots_skip_a_skill_that_was_not_attempted(tmp_path):
     assert names == ["hop-coverage.png", "hop-success.png", "throughput.png"]
 
 
-def test_a_flip_trial_is_drawn_and_rendered(hop_flip_run, tmp_path):
+def test_a_flip_trial_is_drawn_and_rendered(hop_and_flip_run, tmp_path):
     import imageio.v2 as imageio
     import imageio.v3 as iio
     from click.testing import CliRunner
@@ -219,7 +222,7 @@ def test_a_flip_trial_is_drawn_and_rendered(hop_flip_run, tmp_path):
     from acrocur.cli import cli
     from acrocur.render import VIDEO_FPS, VIDEO_SIZE
 
-    con = connect(hop_flip_run)
+    con = connect(hop_and_flip_run)
     try:
         trial_id, sim_time = con.execute(
             "SELECT trial_id, sim_time FROM experiences WHERE skill = 'flip' AND success "
@@ -228,7 +231,15 @@ def test_a_flip_trial_is_drawn_and_rendered(hop_flip_run, tmp_path):
     finally:
         con.close()
     png, mp4 = tmp_path / "flip.png", tmp_path / "flip.mp4"
-    args = ["replay", str(hop_flip_run), str(trial_id), "--strobe", str(png), "--video", str(mp4)]
+    args = [
+        "replay",
+        str(hop_and_flip_run),
+        str(trial_id),
+        "--strobe",
+        str(png),
+        "--video",
+        str(mp4),
+    ]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
     image = iio.imread(png)
@@ -239,14 +250,14 @@ def test_a_flip_trial_is_drawn_and_rendered(hop_flip_run, tmp_path):
     assert abs(len(frames) - (int(sim_time * VIDEO_FPS) + 1)) <= 1
 
 
-def test_a_skill_with_successes_but_no_model_is_reported_as_such(hop_flip_run, tmp_path):
+def test_a_skill_with_successes_but_no_model_is_reported_as_such(hop_and_flip_run, tmp_path):
     """Without its model file: hop, which the run went on past, says its successes gave none;
     the flip, the run's last skill, that none is there yet."""
     import shutil
 
     from acrocur import report
 
-    run = shutil.copytree(hop_flip_run, tmp_path / "run")
+    run = shutil.copytree(hop_and_flip_run, tmp_path / "run")
     for name in ("hop", "flip"):
         skill_model.model_path(run, name).unlink()
     skills = report.build(run)["skills"]

@@ -37,9 +37,9 @@ from acrocur.skills.perform import RUN_UP, perform_stages
 
 
 @pytest.fixture
-def run(hop_flip_run):
+def run(hop_and_flip_run):
     """conftest's hop and flip run, their robust reliability measured."""
-    return hop_flip_run
+    return hop_and_flip_run
 
 
 def _perform(run, *links: str):
