@@ -66,3 +66,10 @@ def test_takeoff_speeds_runs_a_success_again_from_its_own_hop_and_from_others(
     for r in result["speeds"]:
         assert r["success"] == (r["failure"] is None)
         assert r["success"] <= (r["turn"] is not None and abs(abs(r["turn"]) - 1) < 0.2)
+
+
+@pytest.mark.parametrize("probe", ["takeoff_speeds.py", "point_robustness.py", "outcome_spread.py"])
+def test_a_probe_of_a_skill_done_from_a_hop_refuses_another_by_name(probe, tmp_path):
+    done = _run(SCRIPTS / "probes" / probe, str(tmp_path), "flip")
+    assert done.returncode == 2
+    assert "the skill must be one done from a hop (hop-flip, hop-roll), not 'flip'" in done.stderr

@@ -6,6 +6,7 @@ from acrocur.morphology import Morphology
 from acrocur.skills.acrobatics import Acrobatics
 from acrocur.skills.base import Skill
 from acrocur.skills.flip import Flip
+from acrocur.skills.from_hop import FromHop
 from acrocur.skills.hop import Hop
 from acrocur.skills.hop_flip import HopFlip
 from acrocur.skills.hop_roll import HopRoll
@@ -27,6 +28,15 @@ def skill_class(name: str) -> type[Skill]:
         return SKILLS[name]
     except KeyError:
         raise UnknownSkill(f"unknown skill {name!r}; known skills: {', '.join(SKILLS)}") from None
+
+
+def from_hop_class(name: str) -> type[FromHop]:
+    """The class of skill ``name``, one done from a hop (hop-flip, hop-roll); else UnknownSkill."""
+    cls = skill_class(name)
+    if not issubclass(cls, FromHop):
+        done_from_hop = ", ".join(n for n, c in SKILLS.items() if issubclass(c, FromHop))
+        raise UnknownSkill(f"the skill must be one done from a hop ({done_from_hop}), not {name!r}")
+    return cls
 
 
 def make_skill(name: str, morph: Morphology) -> Skill:

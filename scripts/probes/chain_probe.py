@@ -42,8 +42,8 @@ from acrocur import experience_log, run_folder, skill_model
 from acrocur.gaits import STATE_SCALE, GaitLibrary, landing_vector, posed, sole_ids
 from acrocur.recovery import RECOVERY_HOPS
 from acrocur.runner import make_runner
-from acrocur.skills import UnknownSkill, make_skill, skill_class
-from acrocur.skills.from_hop import PRE_HOPS, FromHop
+from acrocur.skills import UnknownSkill, from_hop_class, make_skill
+from acrocur.skills.from_hop import PRE_HOPS
 from acrocur.skills.sequence import Sequence
 
 SETTLED = 1e-6  # LQR scales: a gait whose landings change less than this has settled
@@ -225,11 +225,9 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(e))
     if not args.gaits_only:
         try:
-            from_hop = issubclass(skill_class(args.skill), FromHop)
+            from_hop_class(args.skill)
         except UnknownSkill as e:
-            p.error(str(e))
-        if not from_hop:
-            p.error(f"--skill must be one done from a hop (hop-flip, hop-roll): {args.skill}")
+            p.error(f"--skill: {e}")
     library_file = args.run / "models" / "gaits.json"
     if not library_file.is_file():
         p.error(f"{args.run} has no gait library (models/gaits.json): learn hop-flip first")

@@ -29,8 +29,7 @@ import numpy as np
 
 from acrocur import experience_log, run_folder
 from acrocur.runner import make_runner
-from acrocur.skills import UnknownSkill, make_skill, skill_class
-from acrocur.skills.from_hop import FromHop
+from acrocur.skills import UnknownSkill, from_hop_class, make_skill
 
 TASK = ("length", "height")
 MIN_SPREAD = 3  # successful changes a success needs for its spread to be read
@@ -64,8 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     try:
-        if not issubclass(skill_class(args.skill), FromHop):
-            p.error(f"the skill must be one done from a hop (hop-flip, hop-roll): {args.skill}")
+        from_hop_class(args.skill)
     except UnknownSkill as e:
         p.error(str(e))
     for name, value in (("--points", args.points), ("--changes", args.changes)):

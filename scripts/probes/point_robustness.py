@@ -28,8 +28,7 @@ import numpy as np
 
 from acrocur import perform, point_qualification, run_folder, skill_model
 from acrocur.runner import make_runner
-from acrocur.skills import UnknownSkill, skill_class
-from acrocur.skills.from_hop import FromHop
+from acrocur.skills import UnknownSkill, from_hop_class
 
 BINS = (0.0, 0.01, 0.34, 0.67, 0.99, 1.01)  # shares of the starts a point held from
 LABELS = ("none", "up to 1/3", "up to 2/3", "most", "all")
@@ -46,8 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     try:
-        if not issubclass(skill_class(args.skill), FromHop):
-            p.error(f"the skill must be one done from a hop (hop-flip, hop-roll): {args.skill}")
+        from_hop_class(args.skill)
     except UnknownSkill as e:
         p.error(str(e))
     for name, value in (("--points", args.points), ("--starts", args.starts)):

@@ -27,13 +27,12 @@ import numpy as np
 
 from acrocur import experience_log, run_folder
 from acrocur.runner import make_runner
-from acrocur.skills import UnknownSkill, skill_class
-from acrocur.skills.from_hop import FromHop
+from acrocur.skills import UnknownSkill, from_hop_class
 
 
 def fastest_success(run: Path, skill: str) -> int | None:
     """The id of the skill's search success from the fastest hop, None where it has none."""
-    # the name is one skill_class knows (main checks it), so it is safe in the query
+    # the name is one from_hop_class knows (main checks it), so it is safe in the query
     rows = experience_log.fetch(
         run,
         f"SELECT trial_id FROM experiences WHERE skill = '{skill}' AND success "
@@ -75,8 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     try:
-        if not issubclass(skill_class(args.skill), FromHop):
-            p.error(f"the skill must be one done from a hop (hop-flip, hop-roll): {args.skill}")
+        from_hop_class(args.skill)
     except UnknownSkill as e:
         p.error(str(e))
     try:
