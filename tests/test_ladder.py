@@ -32,23 +32,6 @@ def test_a_rung_not_climbed_is_leapt_over_and_reaching_one_steps_on_from_there()
     assert lad.aim(0.3 + 2 * step, BOUNDS) == pytest.approx(0.3 + 3 * step)  # climbed: one step
 
 
-def test_each_rung_is_searched_twice_and_the_second_search_is_a_fresh_start():
-    """``next_start`` numbers the searches on a rung as they start (0, then 1: explore starts
-    the second from the skill's seed action), is None while one runs, and is 0 again on the
-    next rung."""
-    lad = Ladder("speed", +1, (0,))
-    lad.aim(0.3, BOUNDS)
-    started = []
-    for _ in range(ladder_mod.TRIES * ladder_mod.PATIENCE):
-        started.append(lad.next_start)
-        lad.ask(np.full(5, 0.5))
-        lad.tell([1.0] * ladder_mod.POPSIZE, 0.3)
-    assert [k for k in started if k is not None] == list(range(ladder_mod.TRIES)) == [0, 1]
-    assert started[0] == 0 and started[ladder_mod.PATIENCE] == 1
-    assert lad.aim(0.3, BOUNDS) == pytest.approx(0.3 + 2 * ladder_mod.STEP)  # leapt over
-    assert lad.next_start == 0
-
-
 def test_the_ladder_ends_at_the_edge_reached_or_tried():
     up = Ladder("speed", +1, (0,))
     assert up.aim(1.9, BOUNDS) == pytest.approx(1.95)  # the last rung is the edge itself
@@ -95,18 +78,3 @@ def test_beside_a_ladder_the_frontier_emitters_take_one_batch_each_in_turn(c1):
     flip = _explore(make_skill("flip", c1), [(2.0,), (2.5,)])
     flip.ask(0)
     assert len([e for e, _ in flip._plan if isinstance(e, FrontierEmitter)]) == 2
-
-
-def test_the_second_search_on_a_rung_starts_from_the_skills_seed_action(c1):
-    """Explore starts a rung's first search at the elite furthest along and its second at the
-    seed action (a hop-flip's: the flip's), whatever the elites."""
-    skill = make_skill("hop-flip", c1)
-    seed = skill.space.from_unit(np.full(skill.space.dim, 0.2))
-    skill.seed_action = lambda: seed  # the bound flip model's action, without one
-    phase = _explore(skill, [(0.3, 2.0, 1.4)])  # its elite's action is the cube's centre
-    (up,) = [lad for lad in phase.ladders if lad.direction > 0]
-    phase.ask(0)
-    np.testing.assert_allclose(up.es.mean, 0.5)
-    up.es, up.tries = None, 1  # the first search ran out of patience
-    phase.ask(1)
-    np.testing.assert_allclose(up.es.mean, skill.space.to_unit(seed))

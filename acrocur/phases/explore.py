@@ -169,10 +169,7 @@ class Explore(Phase):
             init = elite[n_action:].copy()
             lo, hi = self.init_space[ladder.name]
             init[list(self.init_space).index(ladder.name)] = (target - lo) / (hi - lo)
-            start = elite[:n_action]
-            if ladder.next_start:  # a second search on the rung: from the seed, not a nudge
-                start = self.skill.space.to_unit(self.skill.seed_action())
-            asked = [np.concatenate([a, init]) for a in ladder.ask(start)]
+            asked = [np.concatenate([a, init]) for a in ladder.ask(elite[:n_action])]
             self._plan.append((ladder, len(asked)))
             xs.extend(asked)
         emitters = self._open_emitters()

@@ -3,11 +3,10 @@
 Paper, §3: the hop-flip starts from the flip "followed by learning the task for progressively
 higher velocities". A :class:`Ladder` holds a target one ``STEP`` beyond the reached range of
 its parameter and searches, with CMA-ES over the action alone, for a success from exactly that
-initial condition, minimising the skill's achieve score: first from the action of the success
-furthest along, then from the skill's seed action. Once the archive reaches the target the next
-rung is set from there. A rung not climbed in ``TRIES`` searches of ``PATIENCE`` generations is
-leapt over (some speeds are harder than faster ones); the ladder is done when the range's edge
-has been reached or tried.
+initial condition, from the action of the success furthest along, minimising the skill's achieve
+score. Once the archive reaches the target the next rung is set from there. A rung not climbed
+in ``TRIES`` searches of ``PATIENCE`` generations is leapt over (some speeds are harder than
+faster ones); the ladder is done when the range's edge has been reached or tried.
 
 The search is wide (``SIGMA``): a hop-flip from a faster hop is a different motion, not a nudge
 of the slower one (docs/decisions.md).
@@ -24,13 +23,11 @@ from acrocur.phases import cmaes
 # a rung, in the parameter's unit (m/s): within two of the nearest model's speed tolerance
 # (0.14 m/s for hop-flip), so every speed between rungs has a success near enough to run
 STEP = 0.2
-# A rung is searched twice, 24 generations each, the second time from the skill's seed action:
-# from a fast hop the first full turns come after 15-40 generations, and a rung of seed 41
-# that no search from the slower success climbed was climbed from the flip's action
-# (docs/decisions.md). A rung leapt over is filled in from both sides later, by mutations and
-# fill emitters.
-PATIENCE = 24  # generations of one search on a rung
-TRIES = 2  # searches on a rung before it is leapt over
+# A rung not climbed in one search is leapt over, soon: searching on leaves no trials for the
+# rungs beyond (docs/decisions.md). A rung leapt over is filled in from both sides later, by
+# mutations and fill emitters.
+PATIENCE = 8  # generations of one search on a rung
+TRIES = 1  # searches on a rung, from the same start with other samples, before it is leapt over
 POPSIZE = 12
 SIGMA = 0.3  # CMA-ES step in the action's unit cube
 
@@ -66,13 +63,6 @@ class Ladder:
             self.target = min(hi, max(lo, reached + self.direction * STEP * (1 + self.leaps)))
             self._at_edge = abs(self.target - edge) <= 1e-9
         return self.target
-
-    @property
-    def next_start(self) -> int | None:
-        """Which search on the present rung the next :meth:`ask` starts (0 the first); None
-        while one runs. Explore starts the first from the success furthest along, the second
-        from the skill's seed action."""
-        return self.tries if self.es is None else None
 
     def ask(self, start: np.ndarray) -> list[np.ndarray]:
         """Actions (unit cube) to try at the target, CMA-ES restarted at ``start`` per search."""
